@@ -107,9 +107,12 @@ fn a_diverging_run_exits_non_zero_and_writes_its_reason() {
     let mut case: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(example("dam-break-ko.json")).unwrap())
             .unwrap();
-    case["fluid"]["sound_speed"] = serde_json::json!(0.3);
+    // A viscosity 500 times the usual with the longest step the format allows: it passes every
+    // check (a sound speed too low would be refused before it ran) and blows up in a few steps.
+    case["artificial_viscosity"]["alpha"] = serde_json::json!(50.0);
     case["particle_spacing"] = serde_json::json!(0.0146);
     case["time"]["integrator"] = serde_json::json!("symplectic");
+    case["time"]["cfl"] = serde_json::json!(1.0);
     let path = dir.path().join("weak.json");
     std::fs::write(&path, case.to_string()).unwrap();
     let output = jetsph()
@@ -126,4 +129,156 @@ fn a_diverging_run_exits_non_zero_and_writes_its_reason() {
     .unwrap();
     assert_eq!(summary["status"], "failed");
     assert!(summary["error"].as_str().unwrap().contains("diverged"));
+}
+
+/// A newcomer's mistakes through the binary: each with its exit status and the lines it must
+/// print (the JSON path and how to fix it).
+#[test]
+fn newcomer_mistakes_get_a_status_a_path_and_a_fix() {
+    use serde_json::{json, Value};
+    let smoke: Value =
+        serde_json::from_str(&std::fs::read_to_string(example("smoke-jet-2d.json")).unwrap())
+            .unwrap();
+    let edit = |change: &dyn Fn(&mut Value)| {
+        let mut value = smoke.clone();
+        change(&mut value);
+        value.to_string()
+    };
+    struct Row {
+        mistake: &'static str,
+        text: Option<String>,
+        args: &'static [&'static str],
+        status: i32,
+        says: Vec<&'static str>,
+    }
+    let rows = vec![
+        Row {
+            mistake: "a typo in a required field",
+            text: Some(edit(&|v| {
+                let dx = v.as_object_mut().unwrap().remove("particle_spacing").unwrap();
+                v["particle_spcaing"] = dx;
+            })),
+            args: &[],
+            status: 2,
+            says: vec![
+                "(1 problem):",
+                "particle_spcaing: unknown field; did you mean `particle_spacing`, which is required?",
+            ],
+        },
+        Row {
+            mistake: "two problems",
+            text: Some(edit(&|v| {
+                v["kernel"] = json!("gauss");
+                v["time"]["cfl"] = json!(2);
+            })),
+            args: &[],
+            status: 2,
+            says: vec!["(2 problems):", "kernel: unknown kernel", "time.cfl: must be > 0 and <= 1"],
+        },
+        Row {
+            mistake: "malformed JSON",
+            text: Some("{\n  \"name\": \"x\",\n  \"dimensions\": 2,\n}".into()),
+            args: &[],
+            status: 2,
+            says: vec!["is not valid JSON (a syntax error at line 4, column 1)"],
+        },
+        Row {
+            mistake: "an API request body saved as the case file",
+            text: Some(json!({ "case": smoke }).to_string()),
+            args: &[],
+            status: 2,
+            says: vec!["case: this is a request body ({\"case\": ...}), not a case"],
+        },
+        Row {
+            mistake: "a jet faster than sound",
+            text: Some(edit(&|v| v["inlets"][0]["speed"] = json!(30.0))),
+            args: &[],
+            status: 2,
+            says: vec!["fluid.sound_speed: Mach number 1.20", "at least 300."],
+        },
+        Row {
+            mistake: "a whole case in millimetres",
+            text: Some(edit(&|v| {
+                v["particle_spacing"] = json!(2.5);
+                v["walls"][0]["point"] = json!([40.0, 0.0]);
+                v["inlets"][0]["width"] = json!(10.0);
+                v["domain"] = json!({ "min": [-120.0, -80.0], "max": [40.0, 300.0] });
+            })),
+            args: &[],
+            status: 2,
+            says: vec!["particle_spacing: 2.5 m between particles looks like millimetres typed as metres"],
+        },
+        Row {
+            mistake: "the dimension as a string",
+            text: Some(edit(&|v| v["dimensions"] = json!("2"))),
+            args: &[],
+            status: 2,
+            says: vec!["dimensions: must be 2 or 3"],
+        },
+        Row {
+            mistake: "a coarse nozzle: it runs, with a warning",
+            text: Some(edit(&|v| v["particle_spacing"] = json!(0.0033))),
+            args: &["--check"],
+            status: 0,
+            says: vec![
+                "warning: inlets[0].width: only 3.0 particles across the nozzle",
+                "estimate: at most",
+            ],
+        },
+        Row {
+            mistake: "a good case, checked",
+            text: Some(smoke.to_string()),
+            args: &["--check"],
+            status: 0,
+            says: vec!["estimate: at most 480 fluid particles", "rate evaluations each"],
+        },
+        Row {
+            mistake: "neither --out nor --check",
+            text: Some(smoke.to_string()),
+            args: &["--no-out"],
+            status: 2,
+            says: vec!["--out"],
+        },
+        Row {
+            mistake: "a file that is not there",
+            text: None,
+            args: &["--check"],
+            status: 2,
+            says: vec!["error: cannot read"],
+        },
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    for (i, row) in rows.iter().enumerate() {
+        let path = dir.path().join(format!("case-{i}.json"));
+        if let Some(text) = &row.text {
+            std::fs::write(&path, text).unwrap();
+        }
+        let mut command = jetsph();
+        command.arg("run").arg(&path);
+        if row.args == ["--no-out"] {
+        } else if row.args.is_empty() {
+            command
+                .arg("--out")
+                .arg(dir.path().join(format!("out-{i}")));
+        } else {
+            command.args(row.args);
+        }
+        let output = command.output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        let missing: Vec<&&str> = row.says.iter().filter(|s| !stderr.contains(**s)).collect();
+        if output.status.code() != Some(row.status) || !missing.is_empty() {
+            failures.push(format!(
+                "{}: wanted status {} and {:?}; got {:?}:\n{stderr}",
+                row.mistake,
+                row.status,
+                missing,
+                output.status.code()
+            ));
+        }
+        if row.mistake == "a good case, checked" && stderr.contains("warning") {
+            failures.push(format!("{}: warned:\n{stderr}", row.mistake));
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
 }

@@ -12,6 +12,7 @@
 pub mod case;
 mod driver;
 pub mod equation_of_state;
+pub mod estimate;
 pub mod fluid_rates;
 pub mod gauges;
 pub mod integrators;

@@ -42,7 +42,7 @@ impl<const D: usize> Nozzle<D> {
             speed: inlet.speed,
             start_time: inlet.start_time,
             layer: layer_offsets(direction, inlet.size, spacing),
-            layers: (support_radius / spacing).ceil() as usize,
+            layers: buffer_layers(support_radius, spacing),
             spacing,
             newest: None,
         }
@@ -137,13 +137,30 @@ impl<const D: usize> Nozzle<D> {
     }
 }
 
+/// Particles in one layer of a nozzle of `size` (width in 2D, diameter in 3D) at `spacing`:
+/// round(w / dx) in 2D, round(pi d^2 / 4 / dx^2) in 3D, at least 1. The feed and the particle
+/// estimate both count with it.
+pub fn particles_per_layer(dimensions: usize, size: f64, spacing: f64) -> usize {
+    let per_layer = if dimensions == 2 {
+        size / spacing
+    } else {
+        std::f64::consts::PI * 0.25 * size * size / (spacing * spacing)
+    };
+    (per_layer.round() as usize).max(1)
+}
+
+/// Layers a nozzle's buffer holds: one kernel support behind the exit, ceil(support / dx).
+pub fn buffer_layers(support_radius: f64, spacing: f64) -> usize {
+    (support_radius / spacing).ceil() as usize
+}
+
 /// One layer's particles: a line of round(width / dx) particles in 2D; in 3D the
 /// round(pi d^2 / 4 / dx^2) nodes of a square lattice of spacing dx nearest the nozzle's centre,
 /// so that a layer carries the nozzle's area to within one particle (the nodes that merely fall
 /// inside the disc would carry 7% too much at 5 across, 13% at 6).
 fn layer_offsets<const D: usize>(direction: Vector<D>, size: f64, spacing: f64) -> Vec<Vector<D>> {
     let basis = perpendicular_basis(direction);
-    let across = ((size / spacing).round() as usize).max(1);
+    let across = particles_per_layer(2, size, spacing);
     let first = -0.5 * (across as f64 - 1.0) * spacing;
     let mut offsets = Vec::new();
     if D == 2 {
@@ -151,9 +168,7 @@ fn layer_offsets<const D: usize>(direction: Vector<D>, size: f64, spacing: f64) 
             offsets.push(basis[0] * (first + a as f64 * spacing));
         }
     } else {
-        let wanted = ((std::f64::consts::PI * 0.25 * size * size / (spacing * spacing)).round()
-            as usize)
-            .max(1);
+        let wanted = particles_per_layer(3, size, spacing);
         // Candidates: the lattice a node beyond the nozzle on each side, nearest first; ties in
         // radius are broken by angle so that the layer stays symmetric and the choice is exact.
         let mut nodes: Vec<(f64, f64, f64, f64)> = Vec::new();

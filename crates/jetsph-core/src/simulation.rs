@@ -9,7 +9,7 @@
 //! 5. `feed_nozzles`: add a layer where the newest has moved one spacing;
 //! 6. `check_state`: stop with a reason if the state is no longer sound.
 
-use crate::case::{BlockShape, Case, IntegratorKind};
+use crate::case::{lattice, BlockShape, Case, IntegratorKind};
 use crate::equation_of_state::Tait;
 use crate::fluid_rates::{FluidModel, RateEvaluator};
 use crate::integrators::{check_state, Divergence, Integrator, Rkf45, StepOutcome, Symplectic};
@@ -136,6 +136,7 @@ impl<const D: usize> Simulation<D> {
 
     /// Fills each fluid block with a lattice of spacing dx, cell-centred in a box so that the
     /// block holds exactly its volume; in a ball, the lattice nodes inside it, centred on it.
+    /// The nodes are `case::lattice`'s, which the particle estimate counts.
     /// Under gravity the density is hydrostatic from the block's own top, rho = rho0 (1 + rho0
     /// g depth / B)^(1/gamma), so that a tank starts at rest.
     fn place_fluid_blocks(&mut self, case: &Case, eos: Tait, gravity: Vector<D>) {
@@ -145,15 +146,14 @@ impl<const D: usize> Simulation<D> {
             let mut nodes: Vec<Vector<D>> = Vec::new();
             let center = match &block.shape {
                 BlockShape::Box { min, max } => {
+                    let counts_by_axis = lattice::box_counts(min, max, dx);
                     let (min, max) = (to_vector::<D>(min), to_vector::<D>(max));
                     let mut counts = [0usize; D];
-                    for k in 0..D {
-                        counts[k] = (((max[k] - min[k]) / dx).round() as usize).max(1);
-                    }
+                    counts.copy_from_slice(&counts_by_axis[..D]);
                     for_each_index(counts, |index| {
                         let mut x = min;
                         for k in 0..D {
-                            x[k] += (index[k] as f64 + 0.5) * dx;
+                            x[k] = lattice::box_node(min[k], index[k], dx);
                         }
                         nodes.push(x);
                     });
@@ -161,14 +161,17 @@ impl<const D: usize> Simulation<D> {
                 }
                 BlockShape::Ball { center, radius } => {
                     let center = to_vector::<D>(center);
-                    let reach = (radius / dx).ceil() as isize;
+                    let reach = lattice::ball_reach(*radius, dx);
                     let counts = [(2 * reach + 1) as usize; D];
                     for_each_index(counts, |index| {
                         let mut x = center;
+                        let mut offset_squared = 0;
                         for k in 0..D {
-                            x[k] += (index[k] as isize - reach) as f64 * dx;
+                            let offset = index[k] as i64 - reach;
+                            offset_squared += offset * offset;
+                            x[k] += offset as f64 * dx;
                         }
-                        if (x - center).norm() < *radius {
+                        if lattice::ball_contains(offset_squared, *radius, dx) {
                             nodes.push(x);
                         }
                     });

@@ -31,8 +31,12 @@
 //!
 //! # Defaults (see [`Parameter`] for each one's text)
 //!
-//! - nozzle size L = 0.01 m, as in every shared case; `particles_across` 10 gives their
-//!   spacing dx = 1 mm;
+//! - nozzle size L = 0.01 m, as in every shared case; `particles_across` 4 (dx = 2.5 mm), a
+//!   first try that runs in a minute or two on two cores (the shared cases, and the seed paper,
+//!   use 10: dx = 1 mm, about 15 times the cost in 2D and 40 in 3D);
+//! - `duration` counts nozzle times L / U, so that one number suits every Froude number; a
+//!   sweep over `froude` then changes the simulated time with U. `duration_seconds` holds the
+//!   simulated time fixed in seconds instead (and replaces `duration`);
 //! - `fluid`: water, rho0 = 1000 kg/m^3, and c0 = 10 sqrt(U^2 + 2 g H), with H the drop from the
 //!   nozzle to the domain's bottom: by energy conservation no fluid can move faster than
 //!   sqrt(U^2 + 2 g H) inside the domain, so the Mach number stays at or below 0.1 and the
@@ -50,10 +54,14 @@
 
 use serde_json::{json, Map, Value};
 
-use crate::case::{Case, CaseErrors, CaseLimits, FieldError};
+use crate::case::{Case, CaseErrors, CaseLimits, FieldError, Warning};
 
 /// Gravity used by every template, m/s^2 (pointing along -y).
 pub const GRAVITY: f64 = 9.81;
+
+/// Particles across the nozzle when a request does not say: the cheapest resolution the case
+/// checks do not warn about, for a first try. The shared cases use 10.
+pub const DEFAULT_PARTICLES_ACROSS: u32 = 4;
 
 /// The 2D plane jet template.
 pub const PLANE_JET: &str = "plane_jet";
@@ -189,17 +197,27 @@ impl Template {
                 name: "particles_across",
                 description: if plane {
                     "particles across the nozzle width (L / dx), an integer from 2 to 1000; the \
-                     cost grows about as its cube"
+                     cost grows about as its cube. The default 4 is a cheap first try; the seed \
+                     paper and the shared cases use 10"
                 } else {
                     "particles across the nozzle diameter (L / dx), an integer from 2 to 1000; \
-                     the cost grows about as its fourth power"
+                     the cost grows about as its fourth power. The default 4 is a cheap first \
+                     try; the seed paper and the shared cases use 10"
                 },
-                default: json!(10),
+                default: json!(DEFAULT_PARTICLES_ACROSS),
             },
             Parameter {
                 name: "duration",
-                description: "simulated time in nozzle times L / U",
+                description: "simulated time in nozzle times L / U: at a fixed duration, a sweep \
+                              over froude changes the simulated time (use duration_seconds to \
+                              hold it)",
                 default: json!(if plane { 200.0 } else { 30.0 }),
+            },
+            Parameter {
+                name: "duration_seconds",
+                description: "simulated time in seconds; given, it replaces duration, so that \
+                              every run of a sweep covers the same time and averaging window",
+                default: Value::Null,
             },
             Parameter {
                 name: "fluid",
@@ -259,7 +277,7 @@ pub fn presets() -> Vec<Preset> {
         p.insert("froude".into(), json!(paper_plane_froude()));
         p.insert("reynolds".into(), Value::Null);
         p.insert("distance".into(), json!(4.0));
-        p.insert("particles_across".into(), json!(10));
+        p.insert("particles_across".into(), json!(DEFAULT_PARTICLES_ACROSS));
         p.insert("duration".into(), json!(200.0));
         p.insert(
             "fluid".into(),
@@ -274,7 +292,7 @@ pub fn presets() -> Vec<Preset> {
     round.insert("froude".into(), json!(2.0));
     round.insert("reynolds".into(), json!(100.0));
     round.insert("distance".into(), json!(3.0));
-    round.insert("particles_across".into(), json!(10));
+    round.insert("particles_across".into(), json!(DEFAULT_PARTICLES_ACROSS));
     // 0.5 s at U = 0.6264 m/s through a 0.01 m nozzle.
     round.insert("duration".into(), json!(31.32));
     round.insert(
@@ -366,10 +384,49 @@ pub fn catalogue() -> Value {
 /// Expands a template or preset with `parameters` (a JSON object; those given replace the
 /// preset's, `null` restores a template default) into a validated case.
 pub fn expand(name: &str, parameters: &Value, limits: &CaseLimits) -> Result<Case, TemplateError> {
+    expand_detailed(name, parameters, limits).map(|expansion| expansion.case)
+}
+
+/// A template expanded, with what a caller echoes back to the person who asked.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Expansion {
+    #[serde(skip)]
+    pub case: Case,
+    /// The physical checks' warnings, addressed to the parameter to change where one is to
+    /// blame (`parameters.particles_across` for a nozzle three particles across).
+    pub warnings: Vec<Warning>,
+    /// Every parameter with the value the case was built from: defaults filled, derived ones
+    /// (the sound speed, the wall strength) as derived.
+    pub parameters: Map<String, Value>,
+    /// The resolution: dx = nozzle size / particles_across, m.
+    pub particle_spacing: f64,
+    /// Simulated time, s.
+    pub simulated_seconds: f64,
+    /// The window the gauges' means and maxima cover: the run's second half, s.
+    pub averaging_window: [f64; 2],
+}
+
+/// [`expand`], keeping the warnings, the parameters used and the simulated time.
+pub fn expand_detailed(
+    name: &str,
+    parameters: &Value,
+    limits: &CaseLimits,
+) -> Result<Expansion, TemplateError> {
     let (template, mut merged) =
         resolve(name).ok_or_else(|| TemplateError::Unknown(name.to_string()))?;
     match parameters {
         Value::Object(given) => {
+            let given_seconds = given.get("duration_seconds").is_some_and(|v| !v.is_null());
+            if given_seconds && given.get("duration").is_some_and(|v| !v.is_null()) {
+                return Err(invalid(vec![error(
+                    &format!("{PREFIX}.duration_seconds"),
+                    "give duration (in nozzle times) or duration_seconds, not both",
+                )]));
+            }
+            if given_seconds {
+                // The preset's duration in nozzle times gives way to the seconds asked for.
+                merged.remove("duration");
+            }
             for (key, value) in given {
                 merged.insert(key.clone(), value.clone());
             }
@@ -384,7 +441,42 @@ pub fn expand(name: &str, parameters: &Value, limits: &CaseLimits) -> Result<Cas
     }
     let params = read_parameters(template, &merged)?;
     let value = build_case(template, name, &params);
-    Case::from_value(&value, limits).map_err(|errors| invalid(relocate(errors)))
+    let checked =
+        Case::check_value(&value, limits).map_err(|errors| invalid(relocate(errors.0)))?;
+    let case = checked.case;
+    let end = case.time.end;
+    Ok(Expansion {
+        warnings: relocate(checked.warnings),
+        parameters: used_parameters(&params, &case),
+        particle_spacing: case.particle_spacing,
+        simulated_seconds: end,
+        averaging_window: [0.5 * end, end],
+        case,
+    })
+}
+
+/// The parameters as used, for the echo: `params` with what the case derived from them.
+fn used_parameters(p: &Params, case: &Case) -> Map<String, Value> {
+    let u = case.inlets.first().map_or(0.0, |i| i.speed);
+    let values = json!({
+        "angle_to_vertical_deg": p.angle_deg,
+        "froude": p.froude,
+        "reynolds": p.reynolds,
+        "distance": p.distance,
+        "particles_across": p.particles_across,
+        "duration": case.time.end * u / p.nozzle_size,
+        "duration_seconds": case.time.end,
+        "fluid": { "density": p.density, "sound_speed": case.fluid.sound_speed },
+        "nozzle_size": p.nozzle_size,
+        "wall_strength": case.boundary.strength,
+        "alpha": case.artificial_viscosity.alpha,
+        "frames": p.frames,
+        "samples_per_frame": p.samples_per_frame,
+    });
+    match values {
+        Value::Object(map) => map,
+        _ => Map::new(),
+    }
 }
 
 fn error(path: &str, reason: impl Into<String>) -> FieldError {
@@ -398,22 +490,30 @@ fn invalid(errors: Vec<FieldError>) -> TemplateError {
     TemplateError::Invalid(CaseErrors(errors))
 }
 
-/// Errors in the expanded case, re-addressed to the parameters. The particle budget is the one
-/// a caller meets in practice (`particles_across` too high); it is blamed on that parameter.
-/// Anything else means the parameters combine into a case the format refuses, which is reported
-/// under `parameters` with the case's own path in the reason.
-fn relocate(errors: CaseErrors) -> Vec<FieldError> {
+/// Errors (or warnings) in the expanded case, re-addressed to the parameter that sets the field:
+/// the particle budget and the resolution to `particles_across`, the Mach number to `fluid`,
+/// the run's length to `duration`, its frames to `frames`. Anything else means the parameters
+/// combine into a case the format refuses, which is reported under `parameters` with the case's
+/// own path in the reason.
+fn relocate(errors: Vec<FieldError>) -> Vec<FieldError> {
     errors
-        .0
         .into_iter()
         .map(|e| {
-            if e.path == "particle_spacing" {
-                error(&format!("{PREFIX}.particles_across"), e.reason)
-            } else {
-                error(
+            let parameter = match e.path.as_str() {
+                "particle_spacing" | "inlets[0].width" | "inlets[0].diameter" => {
+                    Some("particles_across")
+                }
+                "fluid.sound_speed" => Some("fluid"),
+                "time.end" => Some("duration"),
+                "time.output_interval" => Some("frames"),
+                _ => None,
+            };
+            match parameter {
+                Some(parameter) => error(&format!("{PREFIX}.{parameter}"), e.reason),
+                None => error(
                     PREFIX,
                     format!("the expanded case is invalid at {}: {}", e.path, e.reason),
-                )
+                ),
             }
         })
         .collect()
@@ -428,6 +528,7 @@ struct Params {
     distance: f64,
     particles_across: u32,
     duration: f64,
+    duration_seconds: Option<f64>,
     density: f64,
     sound_speed: Option<f64>,
     nozzle_size: f64,
@@ -518,6 +619,7 @@ fn read_parameters(
     let reynolds = number("reynolds", Rule::Positive, &mut errors);
     let distance = number("distance", Rule::Distance, &mut errors);
     let duration = number("duration", Rule::Positive, &mut errors);
+    let duration_seconds = number("duration_seconds", Rule::Positive, &mut errors);
     let nozzle_size = number("nozzle_size", Rule::Positive, &mut errors);
     let wall_strength = number("wall_strength", Rule::Positive, &mut errors);
     let alpha = number("alpha", Rule::NonNegative, &mut errors);
@@ -553,6 +655,7 @@ fn read_parameters(
             distance: required(distance)?,
             particles_across: particles_across.ok_or(())?,
             duration: required(duration)?,
+            duration_seconds,
             density: density.ok_or(())?,
             sound_speed,
             nozzle_size: required(nozzle_size)?,
@@ -646,7 +749,7 @@ fn build_case(template: Template, name: &str, p: &Params) -> Value {
         .alpha
         .unwrap_or(if p.reynolds.is_some() { 0.02 } else { 0.1 });
     let strength = p.wall_strength.unwrap_or(u * u);
-    let end = p.duration * l / u;
+    let end = p.duration_seconds.unwrap_or(p.duration * l / u);
     let output_interval = end / f64::from(p.frames);
     let sample_interval = output_interval / f64::from(p.samples_per_frame);
 
@@ -753,7 +856,10 @@ mod tests {
             let case = expand(template.name(), &json!({}), &limits())
                 .unwrap_or_else(|e| panic!("{}: {e}", template.name()));
             assert_eq!(case.dimensions, template.dimensions());
-            assert_eq!(case.particle_spacing, 0.001);
+            assert_eq!(
+                case.particle_spacing,
+                0.01 / f64::from(DEFAULT_PARTICLES_ACROSS)
+            );
         }
     }
 
@@ -835,6 +941,49 @@ mod tests {
         assert!(derived.fluid.sound_speed > 10.0 && derived.fluid.sound_speed < 15.0);
         assert!(has_parameter("paper-round-jet-fr2", "froude"));
         assert!(!has_parameter("paper-round-jet-fr2", "time.end"));
+    }
+
+    #[test]
+    fn duration_seconds_holds_the_simulated_time_across_froude_numbers() {
+        for froude in [1.5, 3.0] {
+            let given = json!({"froude": froude, "duration_seconds": 0.2});
+            let expansion = expand_detailed("paper-round-jet-fr2", &given, &limits()).expect("ok");
+            assert_eq!(expansion.case.time.end, 0.2);
+            assert_eq!(expansion.averaging_window, [0.1, 0.2]);
+            assert_eq!(expansion.parameters["duration_seconds"], json!(0.2));
+        }
+        // Nozzle times change the simulated time with the jet speed.
+        let slow = expand("paper-round-jet-fr2", &json!({"froude": 1.5}), &limits()).expect("ok");
+        let fast = expand("paper-round-jet-fr2", &json!({"froude": 3.0}), &limits()).expect("ok");
+        assert!((slow.time.end / fast.time.end - 2.0).abs() < 1e-9);
+        let both = expand(
+            PLANE_JET,
+            &json!({"duration": 10, "duration_seconds": 0.1}),
+            &limits(),
+        );
+        assert_eq!(paths(both), ["parameters.duration_seconds"]);
+    }
+
+    #[test]
+    fn an_expansion_echoes_its_resolution_and_addresses_warnings_to_parameters() {
+        let expansion = expand_detailed(PLANE_JET, &json!({}), &limits()).expect("ok");
+        assert_eq!(
+            expansion.parameters["particles_across"],
+            json!(DEFAULT_PARTICLES_ACROSS)
+        );
+        assert_eq!(expansion.particle_spacing, 0.0025);
+        assert!(expansion.warnings.is_empty(), "{:?}", expansion.warnings);
+        let coarse =
+            expand_detailed(PLANE_JET, &json!({"particles_across": 3}), &limits()).expect("ok");
+        assert_eq!(coarse.warnings.len(), 1, "{:?}", coarse.warnings);
+        assert_eq!(coarse.warnings[0].path, "parameters.particles_across");
+        let loud = expand_detailed(PLANE_JET, &json!({"fluid": {"sound_speed": 12}}), &limits())
+            .expect("ok");
+        assert_eq!(
+            loud.warnings[0].path, "parameters.fluid",
+            "{:?}",
+            loud.warnings
+        );
     }
 
     #[test]

@@ -304,7 +304,7 @@ fn fixture_reads_every_variant() {
 }
 
 #[test]
-fn particle_estimates() {
+fn particle_estimates_count_the_lattice() {
     // Boxes count round(side / dx) lattice rows per axis: 100 x 50.
     assert_eq!(example("still-tank.json").estimate_particles(), 5000);
     // The contract's "about 99,000 and 130,000": 222 x 444 and 47 x 79 x 35.
@@ -316,22 +316,8 @@ fn particle_estimates() {
         example("bench-dambreak-3d.json").estimate_particles(),
         47 * 79 * 35
     );
-    // An inlet alone: 4 particles a layer, 800 layers a second, for the whole 0.15 s run
-    // (shorter than 4 domain diagonals at 2 m/s).
+    // An inlet alone, for a run shorter than its fluid's stay: 4 particles a layer, 800 layers
+    // a second, for the whole 0.15 s (the estimate's own tests, tests/estimate.rs, hold the
+    // rest to the solver).
     assert_eq!(example("smoke-jet-2d.json").estimate_particles(), 480);
-    // 3D nozzle: pi d^2 / 4 / dx^2 a layer, speed / dx layers a second, for 0.5 s.
-    let round = example("round-jet-fr2.json");
-    let expected = std::f64::consts::PI * 0.01f64.powi(2) / 4.0 / 1e-6 * (0.6264 / 0.001) * 0.5;
-    assert_eq!(round.estimate_particles(), expected.round() as usize);
-}
-
-#[test]
-fn inlet_estimate_caps_at_four_domain_crossings() {
-    let mut value = example_value("smoke-jet-2d.json");
-    value["time"]["end"] = serde_json::json!(100.0);
-    value["time"]["output_interval"] = serde_json::json!(1.0);
-    let case = parse_value(&value);
-    let diagonal = (0.16f64.powi(2) + 0.38f64.powi(2)).sqrt();
-    let expected = 4.0 * 800.0 * (4.0 * diagonal / 2.0);
-    assert_eq!(case.estimate_particles(), expected.round() as usize);
 }

@@ -334,11 +334,19 @@ fn results_are_bit_identical_at_one_and_two_threads() {
 
 #[test]
 fn a_diverging_run_fails_with_a_reason() {
-    // A dam break with a sound speed far below the flow's speed cannot stay weakly compressible.
+    // A dam break with a sound speed far below the flow's speed cannot stay weakly compressible;
+    // the case checks refuse it before it runs (Mach 8).
     let mut value = example("dam-break-ko.json");
     value["fluid"]["sound_speed"] = json!(0.3);
     value["particle_spacing"] = json!(0.0073);
     value["time"]["integrator"] = json!("symplectic");
+    let refused = Case::from_value(&value, &CaseLimits::default()).unwrap_err();
+    assert_eq!(refused.0[0].path, "fluid.sound_speed", "{refused}");
+    // What does run and diverge: an artificial viscosity 500 times the usual, which the step
+    // rule does not allow for, at the longest step the format allows.
+    value["fluid"]["sound_speed"] = json!(25.0);
+    value["artificial_viscosity"]["alpha"] = json!(50.0);
+    value["time"]["cfl"] = json!(1.0);
     let case = case(&value);
     let summary = run_case(
         &case,

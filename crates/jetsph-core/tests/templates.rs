@@ -55,9 +55,10 @@ fn differences(a: &Value, b: &Value, path: &str, tol: f64, out: &mut Vec<String>
 }
 
 fn assert_matches(preset: &str, file: &str) {
+    // The presets start cheap (4 across); at the shared cases' 10 across they are the files.
     let expanded = templates::expand(
         preset,
-        &Value::Object(Default::default()),
+        &serde_json::json!({ "particles_across": 10 }),
         &CaseLimits::default(),
     )
     .unwrap_or_else(|e| panic!("{preset}: {e}"));

@@ -5,13 +5,37 @@
 //! solver converts them to `Vector<D>` when it builds a simulation.
 //!
 //! `Case::from_json_str` / `Case::from_value` parse and validate in one pass and report *every*
-//! error with its JSON path (`inlets[0].direction: must be a non-zero vector`). Serialising a
-//! `Case` gives the frozen, defaults-filled case that a run used.
+//! error with its JSON path (`inlets[0].direction: must be a non-zero vector`), with a hint where
+//! one helps (`did you mean `particle_spacing`?`). `Case::check_value` also returns the physical
+//! checks' warnings (`checks`). Serialising a `Case` gives the frozen, defaults-filled case that
+//! a run used.
+//!
+//! `fields` is the format's field table, from which `docs/case-format.md` ([`reference`]) and
+//! the JSON Schema ([`schema::case_schema`]) are generated.
 
+mod checks;
+pub mod fields;
+mod hints;
+pub mod lattice;
 mod parse;
+mod reference;
+pub mod schema;
 mod validate;
 
+pub use checks::{expected_max_speed, CHECKS, MACH_REFUSE, MACH_WARN};
+pub use hints::{bare_case, count, json_error_text, looks_like_case};
 pub use parse::CaseErrors;
+pub use reference::reference;
+
+/// A warning of the physical checks: the same `{path, reason}` as an error, but the case runs.
+pub type Warning = FieldError;
+
+/// A parsed, validated case and its physical checks' warnings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checked {
+    pub case: Case,
+    pub warnings: Vec<Warning>,
+}
 
 use serde::Serialize;
 
@@ -20,6 +44,13 @@ use serde::Serialize;
 pub struct FieldError {
     pub path: String,
     pub reason: String,
+}
+
+/// The fields a reader asks for in `value`, as (table path, type of the tagged object holding
+/// it): for tests that hold the field table to the parser.
+#[doc(hidden)]
+pub fn fields_read(value: &serde_json::Value) -> Vec<(String, Option<&'static str>)> {
+    parse::fields_read(value)
 }
 
 impl std::fmt::Display for FieldError {
@@ -170,7 +201,7 @@ pub struct Domain {
     pub periodic: Vec<bool>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum IntegratorKind {
     Rkf45,
@@ -256,20 +287,42 @@ impl Case {
     }
 
     pub fn from_json_str_with(text: &str, limits: &CaseLimits) -> Result<Case, CaseErrors> {
+        Self::check_json_str(text, limits).map(|checked| checked.case)
+    }
+
+    /// Parses JSON text (a syntax error is reported with its line and column), fills defaults,
+    /// validates, and runs the physical checks.
+    pub fn check_json_str(text: &str, limits: &CaseLimits) -> Result<Checked, CaseErrors> {
         let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
             CaseErrors(vec![FieldError {
                 path: String::new(),
-                reason: format!("not valid JSON: {e}"),
+                reason: json_error_text(&e),
             }])
         })?;
-        Self::from_value(&value, limits)
+        Self::check_value(&value, limits)
     }
 
     /// Parses a JSON value, fills defaults, and validates; every error is reported at once.
     pub fn from_value(value: &serde_json::Value, limits: &CaseLimits) -> Result<Case, CaseErrors> {
+        Self::check_value(value, limits).map(|checked| checked.case)
+    }
+
+    /// [`Case::from_value`], keeping the physical checks' warnings: what a probably wrong but
+    /// runnable case (a Mach number of 0.2, a nozzle 3 particles across) comes back with.
+    pub fn check_value(
+        value: &serde_json::Value,
+        limits: &CaseLimits,
+    ) -> Result<Checked, CaseErrors> {
         let case = parse::parse_case(value)?;
-        validate::validate(&case, limits)?;
-        Ok(case)
+        match validate::validate(&case, limits) {
+            Ok(warnings) => Ok(Checked { case, warnings }),
+            Err(CaseErrors(errors)) => Err(CaseErrors(hints::explain_derived(errors, value))),
+        }
+    }
+
+    /// The physical checks' warnings for this case (empty for the shared examples).
+    pub fn warnings(&self) -> Vec<Warning> {
+        checks::check(self).warnings
     }
 
     /// Particle mass, kg (per unit depth in 2D): rho0 dx^dimensions.
@@ -293,9 +346,9 @@ impl Case {
         parse::case_to_value(self)
     }
 
-    /// An estimate of the most fluid particles the case holds at once: the blocks' lattices
-    /// plus, for each inlet, the flux times the time a particle takes to cross the domain.
+    /// The most fluid particles the case is estimated to hold at once
+    /// ([`crate::estimate::particles`]).
     pub fn estimate_particles(&self) -> usize {
-        validate::estimate_particles(self)
+        usize::try_from(crate::estimate::particles(self).peak).unwrap_or(usize::MAX)
     }
 }

@@ -13,6 +13,7 @@ use std::collections::HashMap;
 
 use serde_json::{json, Map, Value};
 
+use super::fields::{self, Range};
 use super::{
     ArtificialViscosity, BlockShape, Boundary, Case, DensityDiffusion, Domain, FieldError, Fluid,
     FluidBlock, Gauge, GaugeKind, Inlet, IntegratorKind, KernelKind, TimeSettings, Wall,
@@ -35,6 +36,13 @@ impl std::fmt::Display for CaseErrors {
 }
 
 impl std::error::Error for CaseErrors {}
+
+impl CaseErrors {
+    /// "1 problem", "3 problems".
+    pub fn summary(&self) -> String {
+        super::count(self.0.len(), "problem")
+    }
+}
 
 // ---------------------------------------------------------------------------------------------
 // Names shared by the reader and the writer, so that the two cannot drift apart.
@@ -86,6 +94,30 @@ const GAUGE_TYPES: &[(&str, GaugeType)] = &[
     ("spread_width", GaugeType::SpreadWidth),
 ];
 
+fn names<T>(table: &[(&'static str, T)]) -> Vec<&'static str> {
+    table.iter().map(|(name, _)| *name).collect()
+}
+
+// The names of each choice, for the field table (and so for the reference and the schema).
+pub(super) fn kernel_names() -> Vec<&'static str> {
+    names(KERNELS)
+}
+pub(super) fn integrator_names() -> Vec<&'static str> {
+    names(INTEGRATORS)
+}
+pub(super) fn boundary_model_names() -> Vec<&'static str> {
+    names(BOUNDARY_MODELS)
+}
+pub(super) fn wall_type_names() -> Vec<&'static str> {
+    names(WALL_TYPES)
+}
+pub(super) fn block_type_names() -> Vec<&'static str> {
+    names(BLOCK_TYPES)
+}
+pub(super) fn gauge_type_names() -> Vec<&'static str> {
+    names(GAUGE_TYPES)
+}
+
 fn name_of<T: PartialEq + Copy>(table: &[(&'static str, T)], value: T) -> &'static str {
     table
         .iter()
@@ -117,6 +149,9 @@ struct Ctx {
     /// `None` while `dimensions` is missing or bad: vectors are then checked for everything but
     /// their length, so the other mistakes in a case still surface in the same answer.
     dims: Option<usize>,
+    /// Every field asked for, as (table path, type of the tagged object holding it): what the
+    /// tests compare with the field table.
+    asked: Vec<(String, Option<&'static str>)>,
 }
 
 impl Ctx {
@@ -197,31 +232,15 @@ impl<T> Field<T> {
     }
 }
 
-/// The allowed range of a number; each has its own reason text.
-#[derive(Clone, Copy)]
-enum Range {
-    Positive,
-    NonNegative,
-    /// (0, 1], for the Courant number.
-    Fraction,
-}
-
-impl Range {
-    fn violation(self, x: f64) -> Option<&'static str> {
-        match self {
-            Range::Positive if x <= 0.0 => Some("must be > 0"),
-            Range::NonNegative if x < 0.0 => Some("must be >= 0"),
-            Range::Fraction if !(x > 0.0 && x <= 1.0) => Some("must be > 0 and <= 1"),
-            _ => None,
-        }
-    }
-}
-
 /// A JSON object being read. It remembers which keys were asked for, so that whatever is left
 /// at the end is an unknown field (a typo, usually), and so that the error can list the keys
 /// this object does know.
 struct Obj<'a> {
     path: String,
+    /// The path in the field table's form (`walls[]` for `walls[2]`).
+    table: String,
+    /// The `type` of this tagged object (or of the one holding it), once read.
+    tag: Option<&'static str>,
     map: &'a Map<String, Value>,
     known: Vec<&'static str>,
 }
@@ -230,7 +249,9 @@ impl<'a> Obj<'a> {
     fn new(ctx: &mut Ctx, value: &'a Value, path: String) -> Option<Obj<'a>> {
         match value {
             Value::Object(map) => Some(Obj {
+                table: fields::table_path(&path),
                 path,
+                tag: None,
                 map,
                 known: Vec::new(),
             }),
@@ -245,14 +266,45 @@ impl<'a> Obj<'a> {
         join(&self.path, key)
     }
 
-    /// Reports the keys nobody asked for. Not called when an object's `type` is bad: its other
+    /// Reports the keys nobody asked for, each with the likeliest fix: the known key it is a
+    /// typo of (whose own "required" then goes, since it is the same mistake), or the object
+    /// where a field of that name belongs. Not called when an object's `type` is bad: its other
     /// keys cannot be judged then, and calling them all unknown would bury the real mistake.
     fn finish(self, ctx: &mut Ctx) {
         for key in self.map.keys() {
-            if !self.known.contains(&key.as_str()) {
-                let reason = format!("unknown field; expected {}", or_list(&self.known));
-                ctx.error(&self.at(key), reason);
+            if self.known.contains(&key.as_str()) {
+                continue;
             }
+            let missing: Vec<&str> = self
+                .known
+                .iter()
+                .copied()
+                .filter(|k| self.map.get(*k).is_none_or(Value::is_null))
+                .collect();
+            let reason = if let Some(meant) = fields::nearest(key, &missing) {
+                let meant_path = self.at(meant);
+                let was_required = ctx
+                    .errors
+                    .iter()
+                    .any(|e| e.path == meant_path && e.reason.starts_with("required"));
+                ctx.errors
+                    .retain(|e| !(e.path == meant_path && e.reason.starts_with("required")));
+                let required = if was_required {
+                    ", which is required"
+                } else {
+                    ""
+                };
+                format!("unknown field; did you mean `{meant}`{required}?")
+            } else if let Some(home) = fields::elsewhere(key, &self.table).first() {
+                format!(
+                    "unknown field here; `{key}` belongs in `{}` (as `{}`)",
+                    home.parent(),
+                    home.path
+                )
+            } else {
+                format!("unknown field; expected {}", or_list(&self.known))
+            };
+            ctx.error(&self.at(key), reason);
         }
     }
 
@@ -265,6 +317,7 @@ impl<'a> Obj<'a> {
         if !self.known.contains(&key) {
             self.known.push(key);
         }
+        ctx.asked.push((join(&self.table, key), self.tag));
         let path = self.at(key);
         let read = match self.map.get(key) {
             None | Some(Value::Null) => Ok(None),
@@ -343,7 +396,14 @@ impl<'a> Obj<'a> {
                 .find(|(name, _)| *name == text)
                 .map(|(_, t)| *t);
             if found.is_none() {
-                let reason = format!("unknown {what} {text:?}; expected {}", alternatives(table));
+                let names = names(table);
+                let guess = fields::nearest(text, &names)
+                    .map(|name| format!("; did you mean `{name}`?"))
+                    .unwrap_or_default();
+                let reason = format!(
+                    "unknown {what} {text:?}; expected {}{guess}",
+                    alternatives(table)
+                );
                 ctx.error(path, reason);
             }
             found
@@ -351,7 +411,7 @@ impl<'a> Obj<'a> {
     }
 
     /// The `type` tag of a tagged object; `None` (reported) when it is missing or unknown.
-    fn tag<T: Copy>(
+    fn tag<T: Copy + PartialEq>(
         &mut self,
         ctx: &mut Ctx,
         what: &str,
@@ -359,7 +419,10 @@ impl<'a> Obj<'a> {
     ) -> Option<T> {
         let field = self.choice(ctx, "type", what, table);
         match field.read {
-            Ok(Some(tag)) => Some(tag),
+            Ok(Some(tag)) => {
+                self.tag = Some(name_of(table, tag));
+                Some(tag)
+            }
             Ok(None) => {
                 ctx.error(
                     &field.path,
@@ -371,8 +434,12 @@ impl<'a> Obj<'a> {
         }
     }
 
+    /// A nested object; it belongs to this object's type, if any (`gauges[].region`).
     fn object(&mut self, ctx: &mut Ctx, key: &'static str) -> Field<Obj<'a>> {
-        self.field(ctx, key, |ctx, v, path| Obj::new(ctx, v, path.to_string()))
+        let tag = self.tag;
+        self.field(ctx, key, move |ctx, v, path| {
+            Obj::new(ctx, v, path.to_string()).map(|o| Obj { tag, ..o })
+        })
     }
 
     fn array(&mut self, ctx: &mut Ctx, key: &'static str) -> Field<&'a [Value]> {
@@ -571,19 +638,10 @@ fn norm(a: &[f64]) -> f64 {
 // The sections of a case.
 
 pub(super) fn parse_case(value: &Value) -> Result<Case, CaseErrors> {
-    let mut ctx = Ctx {
-        errors: Vec::new(),
-        dims: None,
-    };
-    let case = match value {
-        Value::Object(_) => {
-            Obj::new(&mut ctx, value, String::new()).and_then(|o| read_case(&mut ctx, o))
-        }
-        _ => {
-            ctx.error("", "a case must be a JSON object");
-            None
-        }
-    };
+    if let Some(error) = super::hints::wrapped(value) {
+        return Err(CaseErrors(vec![error]));
+    }
+    let (case, mut ctx) = read(value);
     match case {
         Some(case) if ctx.errors.is_empty() => Ok(case),
         _ => {
@@ -594,6 +652,30 @@ pub(super) fn parse_case(value: &Value) -> Result<Case, CaseErrors> {
             Err(CaseErrors(ctx.errors))
         }
     }
+}
+
+/// The fields the reader asks for in `value`, as (table path, type of the tagged object): the
+/// tests hold the field table to this.
+pub(super) fn fields_read(value: &Value) -> Vec<(String, Option<&'static str>)> {
+    read(value).1.asked
+}
+
+fn read(value: &Value) -> (Option<Case>, Ctx) {
+    let mut ctx = Ctx {
+        errors: Vec::new(),
+        dims: None,
+        asked: Vec::new(),
+    };
+    let case = match value {
+        Value::Object(_) => {
+            Obj::new(&mut ctx, value, String::new()).and_then(|o| read_case(&mut ctx, o))
+        }
+        _ => {
+            ctx.error("", "a case must be a JSON object");
+            None
+        }
+    };
+    (case, ctx)
 }
 
 fn read_case(ctx: &mut Ctx, mut o: Obj<'_>) -> Option<Case> {

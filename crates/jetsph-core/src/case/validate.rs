@@ -5,11 +5,11 @@
 //! so that every check may assume vectors of length `dimensions`. As in `parse`, every problem
 //! is collected rather than the first returned.
 
-use std::f64::consts::PI;
-
 use super::{BlockShape, Case, CaseErrors, CaseLimits, FieldError, GaugeKind, Inlet, Wall};
 
-pub(super) fn validate(case: &Case, limits: &CaseLimits) -> Result<(), CaseErrors> {
+/// Every cross-field error and every refusal of the physical checks; on success, the checks'
+/// warnings.
+pub(super) fn validate(case: &Case, limits: &CaseLimits) -> Result<Vec<FieldError>, CaseErrors> {
     let mut report = Report(Vec::new());
     check_time(case, &mut report);
     check_boundary(case, &mut report);
@@ -19,60 +19,12 @@ pub(super) fn validate(case: &Case, limits: &CaseLimits) -> Result<(), CaseError
     check_inlets(case, &mut report);
     check_gauges(case, &mut report);
     check_budget(case, limits, &mut report);
+    let findings = super::checks::check(case);
+    report.0.extend(findings.errors);
     if report.0.is_empty() {
-        Ok(())
+        Ok(findings.warnings)
     } else {
         Err(CaseErrors(report.0))
-    }
-}
-
-/// Lattice particles of the fluid blocks plus, for each inlet, its particle flux times how long
-/// it runs, capped at four domain diagonals' travel: by then the first particles it made have
-/// left (or settled), so the count stops growing roughly there.
-///
-/// Boxes count whole lattice rows, `round(side / dx)` per axis, because that is what a lattice
-/// fill places; balls and nozzles use their exact area or volume over dx^dimensions. The sum is
-/// rounded to the nearest integer (saturating for absurd cases, which the limit then rejects).
-pub(super) fn estimate_particles(case: &Case) -> usize {
-    let dx = case.particle_spacing;
-    let dims = case.dimensions as i32;
-    let blocks: f64 = case
-        .fluid_blocks
-        .iter()
-        .map(|block| match &block.shape {
-            BlockShape::Box { min, max } => min
-                .iter()
-                .zip(max)
-                .map(|(lo, hi)| ((hi - lo) / dx).round())
-                .product::<f64>(),
-            BlockShape::Ball { radius, .. } => {
-                ball_volume(case.dimensions, *radius) / dx.powi(dims)
-            }
-        })
-        .sum();
-    let diagonal = diagonal(case);
-    let inlets: f64 = case
-        .inlets
-        .iter()
-        .map(|inlet| {
-            let per_layer = if case.dimensions == 2 {
-                inlet.size / dx
-            } else {
-                PI * inlet.size * inlet.size / 4.0 / (dx * dx)
-            };
-            let layers_per_second = inlet.speed / dx;
-            let running = (case.time.end - inlet.start_time).min(4.0 * diagonal / inlet.speed);
-            per_layer * layers_per_second * running.max(0.0)
-        })
-        .sum();
-    (blocks + inlets).round() as usize
-}
-
-fn ball_volume(dimensions: usize, radius: f64) -> f64 {
-    if dimensions == 2 {
-        PI * radius * radius
-    } else {
-        4.0 / 3.0 * PI * radius.powi(3)
     }
 }
 
@@ -90,11 +42,15 @@ impl Report {
 // ---------------------------------------------------------------------------------------------
 // Geometry on `Vec<f64>` vectors of the case's dimension.
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-fn diagonal(case: &Case) -> f64 {
+pub(super) fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+pub(super) fn diagonal(case: &Case) -> f64 {
     let d = &case.domain;
     d.min
         .iter()
@@ -106,11 +62,11 @@ fn diagonal(case: &Case) -> f64 {
 
 /// How far a point may lie outside a face and still count as on it. The shared cases put walls
 /// exactly on the domain's faces, and a computed impingement point misses them by rounding.
-fn slack(case: &Case) -> f64 {
+pub(super) fn slack(case: &Case) -> f64 {
     1e-9 * diagonal(case)
 }
 
-fn in_box(point: &[f64], min: &[f64], max: &[f64], slack: f64) -> bool {
+pub(super) fn in_box(point: &[f64], min: &[f64], max: &[f64], slack: f64) -> bool {
     point
         .iter()
         .zip(min.iter().zip(max))
@@ -152,7 +108,7 @@ fn first_positive_root(a: f64, b: f64, c: f64) -> Option<f64> {
 /// Where the ballistic path of an inlet's centre first meets a wall, as the format defines the
 /// impingement point, or `None` when it never does or leaves the domain first (particles that
 /// leave it are removed, so they never arrive). Periodic axes wrap, so they cannot be left.
-fn impingement(case: &Case, inlet: &Inlet, wall: &Wall) -> Option<Vec<f64>> {
+pub(super) fn impingement(case: &Case, inlet: &Inlet, wall: &Wall) -> Option<Vec<f64>> {
     let g = &case.gravity;
     let u: Vec<f64> = inlet.direction.iter().map(|d| d * inlet.speed).collect();
     let c = &inlet.center;
@@ -393,8 +349,8 @@ fn check_gauges(case: &Case, report: &mut Report) {
 }
 
 fn check_budget(case: &Case, limits: &CaseLimits, report: &mut Report) {
-    let estimate = estimate_particles(case);
-    if estimate > limits.max_particles {
+    let estimate = crate::estimate::particles(case).peak;
+    if estimate > limits.max_particles as u64 {
         let reason = format!(
             "the case is estimated to hold about {estimate} fluid particles, above the limit of \
              {}; use a coarser spacing or a smaller case",

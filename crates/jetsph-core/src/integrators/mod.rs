@@ -75,16 +75,37 @@ pub fn stable_time_step<const D: usize>(
             || (0.0, model.eos.sound_speed, 0.0),
             |a, b| (a.0.max(b.0), a.1.max(b.1), a.2.max(b.2)),
         );
-    let h = model.smoothing_length;
+    step_rule(
+        model.smoothing_length,
+        sound,
+        speed,
+        accel,
+        cfl,
+        model.kinematic_viscosity,
+    )
+}
+
+/// The step rule itself, from the largest sound speed, speed and acceleration over the fluid:
+/// the solver steps with it, and the run-time estimate predicts steps with it.
+pub fn step_rule(h: f64, sound: f64, speed: f64, accel: f64, cfl: f64, nu: f64) -> f64 {
     let mut dt = h / (sound + speed);
     if accel > 0.0 {
         dt = dt.min((h / accel).sqrt());
     }
     dt *= cfl;
-    if model.kinematic_viscosity > 0.0 {
-        dt = dt.min(0.125 * h * h / model.kinematic_viscosity);
+    if nu > 0.0 {
+        dt = dt.min(0.125 * h * h / nu);
     }
     dt
+}
+
+/// Rate evaluations an accepted step costs: six stages for Runge-Kutta-Fehlberg 4(5) (a rejected
+/// try costs five more, its first stage reused), two for the symplectic scheme.
+pub fn evaluations_per_step(integrator: crate::case::IntegratorKind) -> u64 {
+    match integrator {
+        crate::case::IntegratorKind::Rkf45 => rkf45::EVALUATIONS_PER_STEP,
+        crate::case::IntegratorKind::Symplectic => symplectic::EVALUATIONS_PER_STEP,
+    }
 }
 
 /// Finds the first particle whose state is not finite or whose density is outside

@@ -16,6 +16,9 @@ use crate::lennard_jones::confine;
 use crate::particles::{Particles, Role};
 use crate::vector::Vector;
 
+/// Rate evaluations of an accepted step (a rejected try adds five: its first stage is reused).
+pub const EVALUATIONS_PER_STEP: u64 = 6;
+
 /// Fehlberg's tableau: stage s = 1..5 is built from stages 0..s with these weights.
 const A: [[f64; 5]; 6] = [
     [0.0, 0.0, 0.0, 0.0, 0.0],

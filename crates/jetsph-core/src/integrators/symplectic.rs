@@ -20,6 +20,9 @@ use crate::lennard_jones::confine;
 use crate::particles::{Particles, Role};
 use crate::vector::Vector;
 
+/// Rate evaluations of a step.
+pub const EVALUATIONS_PER_STEP: u64 = 2;
+
 #[derive(Default)]
 pub struct Symplectic<const D: usize> {
     half_position: Vec<Vector<D>>,
