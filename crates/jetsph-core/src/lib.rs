@@ -13,6 +13,7 @@ pub mod case;
 pub mod convergence;
 mod driver;
 pub mod equation_of_state;
+pub mod estimate;
 pub mod fluid_rates;
 pub mod gauges;
 pub mod integrators;
