@@ -184,6 +184,7 @@ pub struct Rate {
 /// What a run is expected to cost.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Estimate {
+    pub dimensions: usize,
     pub particles: ParticleEstimate,
     pub steps: StepEstimate,
     /// Fluid particles times rate evaluations over the run (`Summary::fluid_particle_updates`).
@@ -192,6 +193,26 @@ pub struct Estimate {
     pub rate: Rate,
     /// Expected wall time of the stepping, s.
     pub wall_seconds: f64,
+}
+
+impl Estimate {
+    /// The refusal for a job whose estimate exceeds its wall-time limit, at `path` (the
+    /// request's `max_wall_seconds`, or the server's own limit), saying what to change; `None`
+    /// within the limit.
+    pub fn over_limit(&self, limit_seconds: f64, path: &str) -> Option<crate::case::FieldError> {
+        (self.wall_seconds > limit_seconds).then(|| crate::case::FieldError {
+            path: path.to_string(),
+            reason: format!(
+                "the run is estimated at {:.0} s of stepping ({} particles at most, {} steps), \
+                 above the limit of {limit_seconds:.0} s: use a coarser particle_spacing (cost \
+                 grows as dx^-{}) or a shorter time.end",
+                self.wall_seconds,
+                self.particles.peak,
+                self.steps.steps,
+                self.dimensions + 1,
+            ),
+        })
+    }
 }
 
 /// The estimate of `case` at `rate` (measured for its dimension and integrator).
@@ -204,6 +225,7 @@ pub fn estimate_with(case: &Case, rate: Rate, threads: usize) -> Estimate {
     let wall_seconds =
         evaluations * rate.seconds_per_evaluation + updates * rate.seconds_per_update * neighbours;
     Estimate {
+        dimensions: case.dimensions,
         particles,
         steps,
         fluid_particle_updates: updates,

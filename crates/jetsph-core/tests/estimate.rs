@@ -184,3 +184,26 @@ fn fluid_stays_as_long_as_its_ballistic_flight() {
     let boxed = particles(&case(&value));
     assert_eq!(boxed.peak, 4 * 800 * 100);
 }
+
+#[test]
+fn an_estimate_over_the_wall_limit_is_refused_at_the_given_path() {
+    use jetsph_core::estimate::{estimate_with, Rate};
+    let case = case(&example("plane-jet-30.json"));
+    let rate = Rate {
+        seconds_per_evaluation: 0.0,
+        seconds_per_update: 1e-6,
+        smoothing_ratio: 1.3,
+        measured_in_seconds: 0.0,
+    };
+    let estimate = estimate_with(&case, rate, 2);
+    let refusal = estimate
+        .over_limit(600.0, "max_wall_seconds")
+        .expect("over");
+    assert_eq!(refusal.path, "max_wall_seconds");
+    assert!(
+        refusal.reason.contains("above the limit of 600 s"),
+        "{refusal}"
+    );
+    assert!(refusal.reason.contains("dx^-3"), "{refusal}");
+    assert!(estimate.over_limit(1e9, "max_wall_seconds").is_none());
+}
