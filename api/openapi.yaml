@@ -22,6 +22,7 @@ tags:
   - name: jobs
   - name: templates
   - name: sweeps
+  - name: studies
   - name: pictures
 paths:
   /healthz:
@@ -486,6 +487,16 @@ paths:
         validated first; a bad one is a 422 with its path (`values[2]: fluid.sound_speed: must
         be > 0`) and nothing is queued. Otherwise all jobs are queued in one transaction,
         tagged `sweep:<id>` besides `tags`.
+
+        With `refine` (and `metrics`, optionally `window`, as `POST /v1/studies` takes them),
+        each value becomes a resolution study: a template sweep varies a template parameter, a
+        case sweep a field of the case as given. Every value's study is planned first; a
+        problem every value shares is reported once at its own path (`refine.values`,
+        `metrics[0]`), one of a single value at `values[i]` with the study's path in the
+        reason. The sweep, its studies and every level's job are queued in one transaction,
+        each job tagged `sweep:<id>` and `study:<study id>` besides `tags`. Its table and plot
+        then carry each value extrapolated to zero spacing with its uncertainties: the
+        paper's figure 4 with error bars in one request.
       requestBody:
         required: true
         content:
@@ -536,8 +547,12 @@ paths:
       summary: The sweep's table of values, jobs, states and summary metrics.
       description: |
         One row per value: its job, the job's status, progress and wall time, and the summary
-        metrics of a finished run as `gauge.stat` (stat `last`, `max` or `mean`, as
-        `GET /v1/jobs/{id}/metrics` reports them). `format=csv` gives the same table as CSV.
+        metrics of a finished run as `gauge.stat` (stat `last`, `max`, `mean`,
+        `mean_standard_error` or `mean_ci95`, as `GET /v1/jobs/{id}/metrics` reports them).
+        A refined sweep's row is its value's study instead: the study's id, its levels' jobs,
+        and per metric the extrapolated value, the discretisation uncertainty (GCI), the
+        observed order, the convergence class, the finest level's value and its statistical
+        uncertainty. `format=csv` gives the same table as CSV.
       parameters:
         - $ref: "#/components/parameters/Id"
         - $ref: "#/components/parameters/IfNoneMatch"
@@ -555,6 +570,20 @@ paths:
         "304": { $ref: "#/components/responses/NotModified" }
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
+    delete:
+      operationId: deleteSweep
+      tags: [sweeps]
+      summary: Remove a finished sweep with all its jobs (a refined sweep's studies too).
+      parameters:
+        - $ref: "#/components/parameters/Id"
+      responses:
+        "204": { description: Deleted, with its jobs, their records and files. }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409":
+          description: Some of its jobs are queued, running or cancelling; cancel it first.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Error" }
   /v1/sweeps/{id}/cancel:
     post:
       operationId: cancelSweep
@@ -578,19 +607,181 @@ paths:
     get:
       operationId: getSweepPlot
       tags: [sweeps, pictures]
-      summary: A summary metric against the swept value, as a PNG.
+      summary: A summary metric against the swept value, as a PNG, with error bars.
+      description: |
+        A plain sweep draws one point per finished job; a mean carries the 95% interval of
+        its time average (`mean_ci95`) as its error bar. A refined sweep draws each value's
+        extrapolation to zero spacing with its discretisation uncertainty (GCI_fine |phi1| for
+        monotone convergence, half the range for oscillatory) as the error bar, beside the
+        finest level's value with its time average's 95% interval.
       parameters:
         - $ref: "#/components/parameters/Id"
         - name: metric
           in: query
           required: true
-          description: A summary metric `gauge.stat`, such as `spread.max` or `wall_force.x.mean`.
+          description: |
+            A summary metric `gauge.stat`, such as `spread.max` or `wall_force.x.mean`; for a
+            refined sweep, one of its `metrics`.
           schema: { type: string }
         - $ref: "#/components/parameters/PictureWidth"
         - $ref: "#/components/parameters/PictureHeight"
       responses:
         "200":
           description: The picture (points for the values whose jobs have finished).
+          content:
+            image/png:
+              schema: { type: string, contentEncoding: binary }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "422": { $ref: "#/components/responses/Invalid" }
+  /v1/studies:
+    post:
+      operationId: createStudy
+      tags: [studies]
+      summary: Queue a resolution study, one job per level.
+      description: |
+        One configuration (a template with parameters, or a case) at three or more
+        resolutions: `refine` gives `particles_across` (a template's, or a case's first
+        inlet's width or diameter over it) or a case's `particle_spacing`, with 3 to 12
+        distinct values. A case is refined as given, so that what the format derives from the
+        spacing (the wall cut-off r0, the gauges' bands) follows each level. `metrics` are
+        `gauge.stat` names (stat `last`, `max` over the window, or `mean` over the window with
+        its batch-means uncertainty); `window` is where the time average starts (default: the
+        second half of the run). Every level is planned first; any problem is a 422 with its
+        path and nothing is queued. The levels' jobs are queued coarse first, in one
+        transaction, tagged `study:<id>` besides `tags`.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/StudyRequest" }
+      responses:
+        "201":
+          description: Queued.
+          headers:
+            Location: { $ref: "#/components/headers/Location" }
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StudyDetail" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "413": { $ref: "#/components/responses/TooLarge" }
+        "422": { $ref: "#/components/responses/Invalid" }
+        "429":
+          description: The queue has no room for all of the study's levels.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Error" }
+    get:
+      operationId: listStudies
+      tags: [studies]
+      summary: Studies, newest first (a refined sweep's among them), with their job counts.
+      parameters:
+        - $ref: "#/components/parameters/Limit"
+        - $ref: "#/components/parameters/Cursor"
+        - $ref: "#/components/parameters/IfNoneMatch"
+      responses:
+        "200":
+          description: A page of studies.
+          headers:
+            ETag: { $ref: "#/components/headers/ETag" }
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  studies: { type: array, items: { $ref: "#/components/schemas/Study" } }
+                  next_cursor: { type: [string, "null"] }
+        "304": { $ref: "#/components/responses/NotModified" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+  /v1/studies/{id}:
+    get:
+      operationId: getStudy
+      tags: [studies]
+      summary: The study's table as it fills in.
+      description: |
+        Each level with its job and state, and for each metric: its value at each level with
+        the spacing (and, for a mean, the standard error and 95% half-width of its time
+        average), then, once three levels have values, the grid convergence analysis of the
+        three finest (Celik et al. 2008, J. Fluids Eng. 130:078001, with non-constant
+        refinement ratios): observed order, Richardson extrapolation, GCI_fine, monotone /
+        oscillatory / divergent / indeterminate, and warnings; the finest level's
+        discretisation and statistical uncertainties, their root-sum-square, and which
+        dominates. The same JSON as `jetsph study` writes to `study.json`, with the id,
+        status, counts, jobs and links added. `format=csv` gives `study.csv`: per metric, a row
+        per level and an `extrapolated` row.
+      parameters:
+        - $ref: "#/components/parameters/Id"
+        - $ref: "#/components/parameters/IfNoneMatch"
+        - name: format
+          in: query
+          schema: { type: string, enum: [json, csv], default: json }
+      responses:
+        "200":
+          description: The study.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StudyDetail" }
+            text/csv:
+              schema: { type: string }
+        "304": { $ref: "#/components/responses/NotModified" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "404": { $ref: "#/components/responses/NotFound" }
+    delete:
+      operationId: deleteStudy
+      tags: [studies]
+      summary: Remove a finished study with its levels' jobs, their records and files.
+      parameters:
+        - $ref: "#/components/parameters/Id"
+      responses:
+        "204": { description: Deleted. }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409":
+          description: |
+            A level is queued, running or cancelling (cancel it first), or the study is a value
+            of a refined sweep (delete the sweep).
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Error" }
+  /v1/studies/{id}/cancel:
+    post:
+      operationId: cancelStudy
+      tags: [studies]
+      summary: Cancel every unfinished level of the study.
+      parameters:
+        - $ref: "#/components/parameters/Id"
+      responses:
+        "200":
+          description: Every level has stopped.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StudyDetail" }
+        "202":
+          description: Running levels are stopping.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/StudyDetail" }
+        "404": { $ref: "#/components/responses/NotFound" }
+  /v1/studies/{id}/plot.png:
+    get:
+      operationId: getStudyPlot
+      tags: [studies, pictures]
+      summary: A metric against the particle spacing, extrapolated to zero, as a PNG.
+      description: |
+        The value at each level (with a mean's 95% interval), the Richardson extrapolation
+        phi_ext + C h^p through the three finest levels to h = 0 (monotone convergence), the
+        extrapolated value, and the finest level's discretisation uncertainty as an error bar.
+      parameters:
+        - $ref: "#/components/parameters/Id"
+        - name: metric
+          in: query
+          required: true
+          description: One of the study's `metrics`.
+          schema: { type: string }
+        - $ref: "#/components/parameters/PictureWidth"
+        - $ref: "#/components/parameters/PictureHeight"
+      responses:
+        "200":
+          description: The picture (the levels that have finished).
           content:
             image/png:
               schema: { type: string, contentEncoding: binary }
@@ -670,7 +861,8 @@ components:
                 invalid_json, unreadable_body, invalid_query, invalid_path, invalid_cursor,
                 invalid_idempotency_key, websocket_required (400); not_found, route_not_found
                 (404); method_not_allowed (405); conflict (409); payload_too_large (413);
-                invalid_case, invalid_request, idempotency_key_reused (422); queue_full (429);
+                invalid_case, invalid_request, invalid_parameters, invalid_sweep, invalid_study,
+                unknown_metric, not_plottable, idempotency_key_reused (422); queue_full (429);
                 internal (500).
             message: { type: string }
             details:
@@ -768,6 +960,164 @@ components:
         frames: { type: integer, minimum: 1, maximum: 10000 }
         samples_per_frame: { type: integer, minimum: 1, maximum: 1000 }
       additionalProperties: false
+    Refine:
+      type: object
+      required: [parameter, values]
+      properties:
+        parameter: { type: string, enum: [particles_across, particle_spacing] }
+        values:
+          type: array
+          minItems: 3
+          maxItems: 12
+          items: { type: number, exclusiveMinimum: 0 }
+          description: Distinct; whole numbers for particles_across, metres for particle_spacing.
+      additionalProperties: false
+    AveragingWindow:
+      type: object
+      description: Where a time average starts (it ends where the run ended); default the second half.
+      oneOf:
+        - required: [start_fraction]
+          properties:
+            start_fraction: { type: number, minimum: 0, exclusiveMaximum: 1 }
+        - required: [start_time]
+          properties:
+            start_time: { type: number, minimum: 0, description: "s" }
+    StudyRequest:
+      type: object
+      required: [refine, metrics]
+      oneOf:
+        - required: [template]
+        - required: [case]
+      properties:
+        template: { type: string, description: "A template or preset name (GET /v1/templates)." }
+        parameters: { $ref: "#/components/schemas/TemplateParameters" }
+        case: { $ref: "#/components/schemas/Case" }
+        refine: { $ref: "#/components/schemas/Refine" }
+        metrics:
+          type: array
+          minItems: 1
+          items: { type: string, pattern: "^.+\\.(last|max|mean)$" }
+          description: Gauge columns with a statistic, `fountain.mean`, `wall_force.x.max`.
+        window: { $ref: "#/components/schemas/AveragingWindow" }
+        priority: { type: integer, minimum: -1000, maximum: 1000, default: 0 }
+        tags:
+          type: array
+          maxItems: 15
+          items: { type: string, pattern: "^[A-Za-z0-9._:-]{1,64}$" }
+        threads: { type: integer, minimum: 1 }
+        max_wall_seconds: { type: number, exclusiveMinimum: 0, description: "Per level." }
+      additionalProperties: false
+    Study:
+      type: object
+      properties:
+        id: { type: string }
+        name: { type: string }
+        template: { type: [string, "null"] }
+        dimensions: { type: integer }
+        refine:
+          type: object
+          properties:
+            parameter: { type: string }
+            values: { type: array, items: { type: number } }
+        metrics: { type: array, items: { type: string } }
+        window: { type: object }
+        sweep:
+          type: [object, "null"]
+          description: The refined sweep this study is a value of.
+          properties:
+            id: { type: string }
+            index: { type: integer }
+            value: {}
+        status: { type: string, enum: [queued, running, succeeded, failed, cancelled, finished] }
+        counts: { type: object, additionalProperties: { type: integer } }
+        created_at: { type: string, format: date-time }
+        links: { type: object }
+    GridConvergence:
+      type: object
+      description: Celik et al. (2008) on the three finest levels with values.
+      properties:
+        levels:
+          type: array
+          items: { type: object, properties: { spacing: { type: number }, value: { type: number } } }
+        refinement_ratios: { type: array, items: { type: number }, description: "r21, r32" }
+        convergence: { type: string, enum: [monotone, oscillatory, divergent, indeterminate] }
+        convergence_ratio: { type: [number, "null"] }
+        observed_order: { type: [number, "null"] }
+        extrapolated_value: { type: [number, "null"], description: "phi_ext^21, at h = 0." }
+        approximate_relative_error: { type: [number, "null"] }
+        extrapolated_relative_error: { type: [number, "null"] }
+        gci_fine: { type: [number, "null"], description: "A fraction of the finest value." }
+        uncertainty: { type: [number, "null"], description: "In the metric's units." }
+        coarser_orders: { type: array, items: { type: object } }
+        warnings: { type: array, items: { type: string } }
+    MetricResult:
+      type: object
+      properties:
+        metric: { type: string }
+        unit: { type: [string, "null"] }
+        levels:
+          type: array
+          description: Coarse first.
+          items:
+            type: object
+            properties:
+              parameter_value: { type: number }
+              spacing: { type: number, description: "m" }
+              value: { type: [number, "null"] }
+              standard_error: { type: [number, "null"] }
+              ci95: { type: [number, "null"] }
+              samples: { type: integer }
+              warnings: { type: array, items: { type: string } }
+        convergence:
+          oneOf:
+            - { type: "null" }
+            - { $ref: "#/components/schemas/GridConvergence" }
+        finest:
+          type: [object, "null"]
+          properties: { spacing: { type: number }, value: { type: number } }
+        discretisation_uncertainty: { type: [number, "null"] }
+        statistical_uncertainty: { type: [number, "null"], description: "95% half-width of the finest level's time average." }
+        combined_uncertainty: { type: [number, "null"], description: "Root-sum-square of the two." }
+        dominant: { type: [string, "null"], enum: [discretisation, statistical, null] }
+        warnings: { type: array, items: { type: string } }
+    StudyDetail:
+      type: object
+      description: |
+        `jetsph study`'s study.json (the table and the request) with the server's fields: id,
+        template, dimensions, sweep, status, counts, created_at, links, and each level's job.
+      properties:
+        id: { type: string }
+        name: { type: string }
+        template: { type: [string, "null"] }
+        dimensions: { type: integer }
+        sweep: { type: [object, "null"], description: "As in Study." }
+        status: { type: string, enum: [queued, running, succeeded, failed, cancelled, finished] }
+        counts: { type: object, additionalProperties: { type: integer } }
+        created_at: { type: string, format: date-time }
+        links: { type: object }
+        request: { type: object, description: "The checked, normalised request." }
+        refine: { type: string, enum: [particles_across, particle_spacing] }
+        window: { type: object }
+        window_text: { type: string }
+        levels:
+          type: array
+          description: Coarse first.
+          items:
+            type: object
+            properties:
+              request_index: { type: integer }
+              parameter_value: { type: number }
+              spacing: { type: number }
+              case_name: { type: string }
+              estimated_particles: { type: integer }
+              state: { type: string, enum: [pending, running, completed, failed, cancelled] }
+              error: { type: string }
+              wall_seconds: { type: number }
+              job_id: { type: string }
+              status: { type: string, description: "The job's status, or deleted." }
+              progress: { type: [number, "null"] }
+        metrics: { type: array, items: { $ref: "#/components/schemas/MetricResult" } }
+        warnings: { type: array, items: { type: string } }
     SweepRequest:
       type: object
       required: [parameter, values]
@@ -780,10 +1130,18 @@ components:
         case: { $ref: "#/components/schemas/Case" }
         parameter: { type: string, description: "A template parameter, or a JSON path into the case." }
         values: { type: array, minItems: 1, maxItems: 200 }
+        refine: { $ref: "#/components/schemas/Refine" }
+        metrics:
+          type: array
+          minItems: 1
+          items: { type: string }
+          description: With `refine` only, as `StudyRequest.metrics`.
+        window: { $ref: "#/components/schemas/AveragingWindow" }
         priority: { type: integer, minimum: -1000, maximum: 1000, default: 0 }
         tags:
           type: array
           maxItems: 15
+          description: At most 14 with `refine`.
           items: { type: string, pattern: "^[A-Za-z0-9._:-]{1,64}$" }
         threads: { type: integer, minimum: 1 }
         max_wall_seconds: { type: number, exclusiveMinimum: 0 }
@@ -801,6 +1159,8 @@ components:
         counts: { type: object, additionalProperties: { type: integer } }
         created_at: { type: string, format: date-time }
         links: { type: object }
+        refine: { type: object, description: "A refined sweep's refinement." }
+        window: { type: object, description: "A refined sweep's averaging window." }
     SweepDetail:
       allOf:
         - $ref: "#/components/schemas/Sweep"
@@ -808,7 +1168,10 @@ components:
           properties:
             parameters: { type: object, description: "The base template parameters (template sweeps)." }
             case: { type: object, description: "The defaults-filled base case (case sweeps)." }
-            metrics: { type: array, items: { type: string }, description: "Every `gauge.stat` name." }
+            metrics:
+              type: array
+              items: { type: string }
+              description: Every `gauge.stat` name (a refined sweep's own metrics).
             rows:
               type: array
               items:
@@ -822,6 +1185,37 @@ components:
                   wall_seconds: { type: [number, "null"] }
                   error: { type: [string, "null"] }
                   metrics: { type: object, additionalProperties: { type: [number, "null"] } }
+                  study_id: { type: string, description: "A refined sweep's: the value's study." }
+                  levels:
+                    type: array
+                    description: A refined sweep's, coarse first.
+                    items:
+                      type: object
+                      properties:
+                        job_id: { type: string }
+                        status: { type: string }
+                        parameter_value: { type: number }
+                        spacing: { type: number }
+                        wall_seconds: { type: [number, "null"] }
+                        error: { type: [string, "null"] }
+                  results:
+                    type: object
+                    description: A refined sweep's, per metric.
+                    additionalProperties:
+                      type: object
+                      properties:
+                        unit: { type: [string, "null"] }
+                        extrapolated_value: { type: [number, "null"] }
+                        discretisation_uncertainty: { type: [number, "null"] }
+                        gci_fine: { type: [number, "null"] }
+                        observed_order: { type: [number, "null"] }
+                        convergence: { type: [string, "null"] }
+                        finest_value: { type: [number, "null"] }
+                        finest_spacing: { type: [number, "null"] }
+                        statistical_uncertainty: { type: [number, "null"] }
+                        combined_uncertainty: { type: [number, "null"] }
+                        dominant: { type: [string, "null"] }
+                        warnings: { type: array, items: { type: string } }
     JobStatus:
       type: string
       enum: [queued, running, cancelling, succeeded, failed, cancelled]
@@ -895,6 +1289,8 @@ components:
               last: { type: [number, "null"] }
               max: { type: [number, "null"] }
               mean: { type: [number, "null"] }
+              mean_standard_error: { type: [number, "null"], description: "By batch means." }
+              mean_ci95: { type: [number, "null"], description: "Half-width of the 95% interval." }
     Frame:
       type: object
       properties:

@@ -1,4 +1,5 @@
-//! PNG pictures of runs: particle frames, gauge time series, and sweep metrics.
+//! PNG pictures of runs: particle frames, gauge time series, sweep metrics (with error bars),
+//! and resolution studies.
 //!
 //! Drawn with `plotters` into an in-memory RGB buffer and encoded with `png`, so nothing touches
 //! the disk. Text uses DejaVu Sans, embedded in the binary (`assets/`, with its licence) and
@@ -7,6 +8,7 @@
 //!
 //! Everything here is plain CPU work on owned data; the server calls it from `spawn_blocking`.
 
+pub mod bars;
 pub mod study;
 
 use std::sync::OnceLock;

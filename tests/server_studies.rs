@@ -16,70 +16,12 @@ fn coarse_jet(duration: f64) -> Value {
     json!({ "particles_across": 4, "duration": duration, "frames": 4 })
 }
 
-async fn post(
-    client: &reqwest::Client,
-    server: &Server,
-    path: &str,
-    body: &Value,
-) -> reqwest::Response {
-    client
-        .post(server.url(path))
-        .json(body)
-        .send()
-        .await
-        .unwrap_or_else(|e| panic!("POST {path}: {e}"))
-}
-
-fn paths(error: &Value) -> Vec<String> {
-    error["error"]["details"]
-        .as_array()
-        .map(|details| {
-            details
-                .iter()
-                .map(|d| d["path"].as_str().unwrap_or_default().to_string())
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-/// Fetches a PNG, checks its type, signature and size, and keeps it if asked to.
+/// Fetches a PNG (see [`png_bytes`]) and returns its size.
 async fn png(client: &reqwest::Client, server: &Server, path: &str, keep_as: &str) -> (u32, u32) {
-    let response = client.get(server.url(path)).send().await.expect("GET");
-    let status = response.status().as_u16();
-    let content_type = response
-        .headers()
-        .get("content-type")
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or_default()
-        .to_string();
-    let bytes = response.bytes().await.expect("a body");
-    assert_eq!(
-        status,
-        200,
-        "GET {path}: {}",
-        String::from_utf8_lossy(&bytes)
-    );
-    assert_eq!(content_type, "image/png", "GET {path}");
-    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "GET {path}: not a PNG");
-    assert_eq!(&bytes[12..16], b"IHDR");
-    if let Some(dir) = std::env::var_os("JETSPH_PICTURES_DIR") {
-        std::fs::create_dir_all(&dir).expect("the pictures folder");
-        std::fs::write(std::path::Path::new(&dir).join(keep_as), &bytes).expect("kept");
-    }
+    let bytes = png_bytes(client, server, path, keep_as).await;
     let word =
         |at: usize| u32::from_be_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
     (word(16), word(20))
-}
-
-async fn get_error(
-    client: &reqwest::Client,
-    server: &Server,
-    path: &str,
-    status: u16,
-    code: &str,
-) -> Value {
-    let response = client.get(server.url(path)).send().await.expect("GET");
-    expect_error(response, status, code).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

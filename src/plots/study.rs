@@ -6,6 +6,7 @@
 
 use plotters::prelude::*;
 
+use super::bars::error_bar;
 use super::{
     fail, padded, render, span_of, tick_label, FAMILY, LINE_COLOURS, MARGIN, X_LABELS, Y_LABELS,
 };
@@ -147,18 +148,9 @@ pub fn study_png(
         }
         let [levels_colour, curve_colour, bar_colour, ..] = LINE_COLOURS;
         let cap = 0.012 * (x1 - x0);
-        // A vertical bar with caps: three separate strokes, so that thick ones do not join.
-        let bar = |x: f64, lo: f64, hi: f64, cap: f64, style: ShapeStyle| {
-            [
-                vec![(x, lo), (x, hi)],
-                vec![(x - cap, lo), (x + cap, lo)],
-                vec![(x - cap, hi), (x + cap, hi)],
-            ]
-            .map(|stroke| PathElement::new(stroke, style))
-        };
         if let Some((x, lo, hi)) = uncertainty_bar {
             chart
-                .draw_series(bar(x, lo, hi, 1.6 * cap, bar_colour.stroke_width(4)))
+                .draw_series(error_bar(x, lo, hi, 1.6 * cap, bar_colour.stroke_width(4)))
                 .map_err(fail)?
                 .label(bar_label)
                 .legend(move |(x, y)| {
@@ -192,7 +184,13 @@ pub fn study_png(
         for &(x, v, ci) in &points {
             if let Some(ci) = ci.filter(|ci| *ci > 0.0) {
                 chart
-                    .draw_series(bar(x, v - ci, v + ci, cap, levels_colour.stroke_width(1)))
+                    .draw_series(error_bar(
+                        x,
+                        v - ci,
+                        v + ci,
+                        cap,
+                        levels_colour.stroke_width(1),
+                    ))
                     .map_err(fail)?;
             }
         }

@@ -196,6 +196,78 @@ pub async fn expect_error(response: reqwest::Response, status: u16, code: &str) 
     body
 }
 
+pub async fn post(
+    client: &reqwest::Client,
+    server: &Server,
+    path: &str,
+    body: &Value,
+) -> reqwest::Response {
+    client
+        .post(server.url(path))
+        .json(body)
+        .send()
+        .await
+        .unwrap_or_else(|e| panic!("POST {path}: {e}"))
+}
+
+/// The JSON paths of an error's details, in order.
+pub fn paths(error: &Value) -> Vec<String> {
+    error["error"]["details"]
+        .as_array()
+        .map(|details| {
+            details
+                .iter()
+                .map(|d| d["path"].as_str().unwrap_or_default().to_string())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// GETs `path` and checks the error it answers (see [`expect_error`]).
+pub async fn get_error(
+    client: &reqwest::Client,
+    server: &Server,
+    path: &str,
+    status: u16,
+    code: &str,
+) -> Value {
+    let response = client.get(server.url(path)).send().await.expect("GET");
+    expect_error(response, status, code).await
+}
+
+/// Fetches a PNG, checks its status, type and signature, keeps it in `JETSPH_PICTURES_DIR`
+/// (when set) as `keep_as`, and returns its bytes.
+pub async fn png_bytes(
+    client: &reqwest::Client,
+    server: &Server,
+    path: &str,
+    keep_as: &str,
+) -> Vec<u8> {
+    let response = client.get(server.url(path)).send().await.expect("GET");
+    let status = response.status().as_u16();
+    let content_type = response
+        .headers()
+        .get("content-type")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or_default()
+        .to_string();
+    let bytes = response.bytes().await.expect("a body").to_vec();
+    assert_eq!(
+        status,
+        200,
+        "GET {path}: {}",
+        String::from_utf8_lossy(&bytes)
+    );
+    assert_eq!(content_type, "image/png", "GET {path}");
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "GET {path}: not a PNG");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    if let Some(dir) = std::env::var_os("JETSPH_PICTURES_DIR") {
+        std::fs::create_dir_all(&dir).expect("the pictures folder");
+        std::fs::write(Path::new(&dir).join(keep_as), &bytes).expect("kept");
+    }
+    bytes
+}
+
 pub async fn submit(client: &reqwest::Client, server: &Server, body: &Value) -> Value {
     let response = client
         .post(server.url("/v1/jobs"))

@@ -10,6 +10,7 @@ pub mod jobs;
 pub mod outputs;
 pub mod pictures;
 pub mod progress;
+pub mod studies;
 pub mod sweeps;
 pub mod templates;
 
@@ -93,11 +94,22 @@ pub fn routes() -> Vec<Route> {
         route(Method::POST, "/v1/sweeps", sweeps::create),
         route(Method::GET, "/v1/sweeps", sweeps::list),
         route(Method::GET, "/v1/sweeps/{id}", sweeps::get),
+        route(Method::DELETE, "/v1/sweeps/{id}", sweeps::delete),
         route(Method::POST, "/v1/sweeps/{id}/cancel", sweeps::cancel),
         route(
             Method::GET,
             "/v1/sweeps/{id}/plot.png",
             pictures::sweep_plot,
+        ),
+        route(Method::POST, "/v1/studies", studies::create),
+        route(Method::GET, "/v1/studies", studies::list),
+        route(Method::GET, "/v1/studies/{id}", studies::get),
+        route(Method::DELETE, "/v1/studies/{id}", studies::delete),
+        route(Method::POST, "/v1/studies/{id}/cancel", studies::cancel),
+        route(
+            Method::GET,
+            "/v1/studies/{id}/plot.png",
+            pictures::study_plot,
         ),
     ]
 }

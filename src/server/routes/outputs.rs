@@ -27,7 +27,7 @@ pub struct FormatQuery {
 /// it once the job has finished) and the summary metrics of a finished run.
 ///
 /// JSON: `{"job_id", "status", "columns": [c...], "time": [t...], "series": {c: [v|null...]},
-/// "summary": {c: {"last", "max", "mean"}}}`. CSV: a `time` column and one per gauge column,
+/// "summary": {c: {"last", "max", "mean", "mean_standard_error", "mean_ci95"}}}`. CSV: a `time` column and one per gauge column,
 /// empty where a gauge had nothing to measure (the layout of `gauges.csv`).
 pub async fn metrics(
     State(state): State<AppState>,
@@ -79,7 +79,13 @@ pub async fn metrics(
     for metric in outputs::summary_metrics(&state, &id).await? {
         summary.insert(
             metric.name.clone(),
-            json!({ "last": metric.last, "max": metric.max, "mean": metric.mean }),
+            json!({
+                "last": metric.last,
+                "max": metric.max,
+                "mean": metric.mean,
+                "mean_standard_error": metric.mean_standard_error,
+                "mean_ci95": metric.mean_ci95,
+            }),
         );
     }
     Ok(Json(json!({

@@ -1,6 +1,6 @@
 //! Pictures: `GET /v1/jobs/{id}/frames/{index}.png` (through [`super::outputs::frame_file`],
-//! which shares its route), `GET /v1/jobs/{id}/metrics/{gauge}.png` and
-//! `GET /v1/sweeps/{id}/plot.png`.
+//! which shares its route), `GET /v1/jobs/{id}/metrics/{gauge}.png`,
+//! `GET /v1/sweeps/{id}/plot.png` and `GET /v1/studies/{id}/plot.png`.
 
 use axum::extract::State;
 use axum::response::Response;
@@ -120,7 +120,8 @@ pub struct PlotQuery {
 }
 
 /// `GET /v1/sweeps/{id}/plot.png?metric=gauge.stat`: the metric against the swept value, one
-/// point per finished job.
+/// point per finished job, a mean with its 95% interval; a refined sweep's metric extrapolated
+/// to zero spacing, with its discretisation uncertainty as the error bar.
 pub async fn sweep_plot(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
@@ -130,5 +131,20 @@ pub async fn sweep_plot(
     let height = picture_size(query.height, 500, "height")?;
     let metric = query.metric.unwrap_or_default();
     let png = pictures::sweep_plot(&state, &id, &metric, width, height).await?;
+    Ok(png_response(png))
+}
+
+/// `GET /v1/studies/{id}/plot.png?metric=gauge.stat`: the metric at each level against the
+/// particle spacing, the Richardson extrapolation to zero spacing, and the finest level's
+/// discretisation uncertainty as an error bar.
+pub async fn study_plot(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+    ApiQuery(query): ApiQuery<PlotQuery>,
+) -> Result<Response, ApiError> {
+    let width = picture_size(query.width, 900, "width")?;
+    let height = picture_size(query.height, 560, "height")?;
+    let metric = query.metric.unwrap_or_default();
+    let png = pictures::study_plot(&state, &id, &metric, width, height).await?;
     Ok(png_response(png))
 }

@@ -1,5 +1,7 @@
 //! `/v1/sweeps`: queue one job per value of a parameter, and read back the table of values,
-//! job states and metrics (JSON or CSV). The plot is in [`super::pictures`].
+//! job states and metrics (JSON or CSV). A sweep with a refinement queues one study per value
+//! instead, and its table carries each value's metrics extrapolated to zero spacing with their
+//! uncertainties. The plot is in [`super::pictures`].
 
 use axum::extract::State;
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
@@ -10,37 +12,37 @@ use serde_json::{json, Map, Value};
 
 use super::extract::{ApiPath, ApiQuery, JsonBody};
 use super::http::{csv_field, csv_response, json_with_etag, page_params, split_page};
+use super::studies::{metric_summary, status_counts};
 use crate::server::error::ApiError;
+use crate::server::services::jobs::batch_status;
+use crate::server::services::studies::StudyResult;
 use crate::server::services::sweeps::{
-    build, cancel_sweep, find_sweep, metric_names, overall_status, submit_sweep, value_text,
+    build, build_refined, cancel_sweep, delete_sweep, find_sweep, metric_names, overall_status,
+    refined_entries, refined_results, submit_refined, submit_sweep, value_text, RefinedEntry,
 };
 use crate::server::state::AppState;
 use crate::server::store::{JobStatus, SweepEntry, SweepRow};
 use crate::server::time::rfc3339_ms;
 
-/// `POST /v1/sweeps`: validates every value's case, then queues them all; 201 with the sweep.
+/// `POST /v1/sweeps`: validates every value's case (plans every value's study, with a
+/// `refine`), then queues them all; 201 with the sweep.
 pub async fn create(
     State(state): State<AppState>,
     JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
-    let built = build(state.settings(), &body)?;
-    let id = submit_sweep(&state, &built).await?;
+    let id = if body.get("refine").is_some() {
+        let refined = build_refined(state.settings(), &body)?;
+        submit_refined(&state, &refined).await?
+    } else {
+        let built = build(state.settings(), &body)?;
+        submit_sweep(&state, &built).await?
+    };
     let view = sweep_view(&state, &id).await?;
     let mut response = (StatusCode::CREATED, Json(view)).into_response();
     if let Ok(location) = HeaderValue::from_str(&format!("/v1/sweeps/{id}")) {
         response.headers_mut().insert(header::LOCATION, location);
     }
     Ok(response)
-}
-
-fn counts(entries: &[SweepEntry]) -> Value {
-    let mut counts = Map::new();
-    for entry in entries {
-        let key = entry.status.map_or("deleted", JobStatus::as_str);
-        let n = counts.get(key).and_then(Value::as_i64).unwrap_or(0);
-        counts.insert(key.to_string(), json!(n + 1));
-    }
-    Value::Object(counts)
 }
 
 fn links(id: &str) -> Value {
@@ -62,23 +64,158 @@ fn summary_view(row: &SweepRow, entries: &[SweepEntry]) -> Value {
         "dimensions": row.dimensions,
         "values": entries.iter().map(|e| e.value.clone()).collect::<Vec<_>>(),
         "status": overall_status(entries),
-        "counts": counts(entries),
+        "counts": status_counts(entries.iter().map(|e| e.status)),
         "created_at": rfc3339_ms(row.created_at),
         "links": links(&row.id),
     })
 }
 
-/// The whole sweep: its base, and the table of values, jobs, states and metrics.
-async fn sweep_view(state: &AppState, id: &str) -> Result<Value, ApiError> {
-    let row = find_sweep(state, id).await?;
-    let entries = state.store().sweep_entries(id).await?;
-    let mut view = summary_view(&row, &entries);
+/// A refined sweep as the list shows it: its refinement, values and every level's job counts.
+fn refined_summary_view(row: &SweepRow, entries: &[RefinedEntry]) -> Result<Value, ApiError> {
+    let statuses: Vec<Option<JobStatus>> = entries
+        .iter()
+        .flat_map(|e| e.levels.iter().map(|l| l.status))
+        .collect();
+    let refinement: Value = serde_json::from_str(row.study_json.as_deref().unwrap_or("{}"))
+        .map_err(ApiError::internal)?;
+    let mut view = json!({
+        "id": row.id,
+        "name": row.name,
+        "template": row.template,
+        "parameter": row.parameter,
+        "dimensions": row.dimensions,
+        "values": entries
+            .iter()
+            .map(|e| e.study.sweep.as_ref().map(|s| s.value.clone()))
+            .collect::<Vec<_>>(),
+        "status": batch_status(&statuses),
+        "counts": status_counts(statuses),
+        "created_at": rfc3339_ms(row.created_at),
+        "links": links(&row.id),
+    });
+    for key in ["refine", "metrics", "window"] {
+        view[key] = refinement[key].clone();
+    }
+    Ok(view)
+}
+
+fn base_of(row: &SweepRow, view: &mut Value) -> Result<(), ApiError> {
     let base: Value = serde_json::from_str(&row.base_json).map_err(ApiError::internal)?;
     if row.template.is_some() {
         view["parameters"] = base;
     } else {
         view["case"] = base;
     }
+    Ok(())
+}
+
+/// A refined sweep's row per value: its study, its levels' jobs, and each metric's
+/// extrapolation with its uncertainties.
+fn refined_row(result: &StudyResult) -> Value {
+    let results: Map<String, Value> = result
+        .table
+        .metrics
+        .iter()
+        .map(|m| (m.metric.clone(), metric_summary(m)))
+        .collect();
+    json!({
+        "index": result.row.sweep.as_ref().map(|s| s.index),
+        "value": result.row.sweep.as_ref().map(|s| s.value.clone()),
+        "study_id": result.row.id,
+        "status": result.status(),
+        "levels": result
+            .levels
+            .iter()
+            .map(|l| json!({
+                "job_id": l.job_id,
+                "status": l.status.map_or("deleted", JobStatus::as_str),
+                "parameter_value": l.value,
+                "spacing": l.spacing,
+                "wall_seconds": l.wall_seconds,
+                "error": l.error,
+            }))
+            .collect::<Vec<_>>(),
+        "results": results,
+    })
+}
+
+/// The whole refined sweep: its base, refinement, and one row per value.
+async fn refined_view(state: &AppState, row: &SweepRow) -> Result<Value, ApiError> {
+    let results = refined_results(state, &row.id).await?;
+    let entries: Vec<RefinedEntry> = results
+        .iter()
+        .map(|r| RefinedEntry {
+            study: r.row.clone(),
+            levels: r.levels.clone(),
+        })
+        .collect();
+    let mut view = refined_summary_view(row, &entries)?;
+    base_of(row, &mut view)?;
+    view["rows"] = results.iter().map(refined_row).collect();
+    Ok(view)
+}
+
+/// The refined sweep's table as CSV: index, the swept value, study, status, then per metric
+/// its extrapolation, uncertainties, order, GCI, class and which error dominates.
+fn refined_csv(row: &SweepRow, results: &[StudyResult]) -> String {
+    // (column suffix, key of the row's result)
+    const PARTS: [(&str, &str); 8] = [
+        ("extrapolated", "extrapolated_value"),
+        ("discretisation_uncertainty", "discretisation_uncertainty"),
+        ("gci_fine", "gci_fine"),
+        ("observed_order", "observed_order"),
+        ("convergence", "convergence"),
+        ("finest", "finest_value"),
+        ("statistical_uncertainty", "statistical_uncertainty"),
+        ("dominant", "dominant"),
+    ];
+    let metrics: Vec<String> = results
+        .first()
+        .map(|r| r.plan.metrics.iter().map(|m| m.name.clone()).collect())
+        .unwrap_or_default();
+    let mut header = vec![
+        "index".to_string(),
+        csv_field(&row.parameter),
+        "study_id".into(),
+        "status".into(),
+    ];
+    for m in &metrics {
+        header.extend(PARTS.iter().map(|(p, _)| csv_field(&format!("{m}.{p}"))));
+    }
+    let mut csv = header.join(",");
+    csv.push('\n');
+    let text = |v: &Value| match v {
+        Value::Null => String::new(),
+        Value::String(s) => csv_field(s),
+        other => other.to_string(),
+    };
+    for result in results {
+        let shown = refined_row(result);
+        let mut fields = vec![
+            text(&shown["index"]),
+            csv_field(&value_text(&shown["value"])),
+            result.row.id.clone(),
+            result.status().to_string(),
+        ];
+        for m in &metrics {
+            let s = &shown["results"][m];
+            fields.extend(PARTS.iter().map(|(_, key)| text(&s[*key])));
+        }
+        csv.push_str(&fields.join(","));
+        csv.push('\n');
+    }
+    csv
+}
+
+/// The whole sweep: its base, and the table of values, jobs, states and metrics.
+async fn sweep_view(state: &AppState, id: &str) -> Result<Value, ApiError> {
+    let row = find_sweep(state, id).await?;
+    if row.study_json.is_some() {
+        return refined_view(state, &row).await;
+    }
+    let entries = state.store().sweep_entries(id).await?;
+    let mut view = summary_view(&row, &entries);
+    base_of(&row, &mut view)?;
     view["metrics"] = json!(metric_names(&entries));
     view["rows"] = entries
         .iter()
@@ -158,8 +295,11 @@ pub async fn get(
         "json" => json_with_etag(&headers, &sweep_view(&state, &id).await?),
         "csv" => {
             let row = find_sweep(&state, &id).await?;
-            let entries = state.store().sweep_entries(&id).await?;
-            let csv = sweep_csv(&row, &entries);
+            let csv = if row.study_json.is_some() {
+                refined_csv(&row, &refined_results(&state, &id).await?)
+            } else {
+                sweep_csv(&row, &state.store().sweep_entries(&id).await?)
+            };
             Ok(csv_response(csv, &format!("sweep-{id}.csv")))
         }
         _ => Err(ApiError::bad_request(
@@ -186,8 +326,13 @@ pub async fn list(
     let (page, next_cursor) = split_page(&rows, limit, |row| row.seq);
     let mut sweeps = Vec::with_capacity(page.len());
     for row in page {
-        let entries = state.store().sweep_entries(&row.id).await?;
-        sweeps.push(summary_view(row, &entries));
+        if row.study_json.is_some() {
+            let entries = refined_entries(&state, &row.id).await?;
+            sweeps.push(refined_summary_view(row, &entries)?);
+        } else {
+            let entries = state.store().sweep_entries(&row.id).await?;
+            sweeps.push(summary_view(row, &entries));
+        }
     }
     json_with_etag(
         &headers,
@@ -209,4 +354,14 @@ pub async fn cancel(
         StatusCode::OK
     };
     Ok((status, Json(view)).into_response())
+}
+
+/// `DELETE /v1/sweeps/{id}`: removes a finished sweep with all its jobs (a refined sweep's
+/// studies too), their records and files (204); 409 while any job is queued or running.
+pub async fn delete(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Response, ApiError> {
+    delete_sweep(&state, &id).await?;
+    Ok(StatusCode::NO_CONTENT.into_response())
 }

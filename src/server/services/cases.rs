@@ -16,7 +16,8 @@ use crate::server::state::AppState;
 use crate::server::store::{CaseRow, NewCase};
 use crate::server::time::now_ms;
 
-fn limits(settings: &Settings) -> CaseLimits {
+/// The limits a case must keep to on this server.
+pub fn limits(settings: &Settings) -> CaseLimits {
     CaseLimits {
         max_particles: settings.max_particles,
     }

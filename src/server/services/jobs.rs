@@ -73,6 +73,29 @@ pub async fn cancel_job(state: &AppState, id: &str) -> Result<Option<JobStatus>,
     Ok(Some(outcome.after))
 }
 
+/// The state of a batch of jobs (a sweep's, a study's levels): `queued` or `running` while any
+/// job is (`None` is a deleted job), then `succeeded`, `failed` or `cancelled` when all ended
+/// so, or `finished` for a mix.
+pub fn batch_status(statuses: &[Option<JobStatus>]) -> &'static str {
+    let active = |s: &Option<JobStatus>| matches!(s, Some(s) if !s.is_terminal());
+    if statuses.iter().any(active) {
+        let running = statuses
+            .iter()
+            .any(|s| matches!(s, Some(JobStatus::Running | JobStatus::Cancelling)));
+        return if running { "running" } else { "queued" };
+    }
+    let all = |want: JobStatus| statuses.iter().all(|s| *s == Some(want));
+    if all(JobStatus::Succeeded) {
+        "succeeded"
+    } else if all(JobStatus::Failed) {
+        "failed"
+    } else if all(JobStatus::Cancelled) {
+        "cancelled"
+    } else {
+        "finished"
+    }
+}
+
 /// Removes a finished job, its records and its files; 409 while it is queued or running.
 pub async fn delete_job(state: &AppState, id: &str) -> Result<(), ApiError> {
     let row = find_job(state, id).await?;

@@ -12,5 +12,6 @@ pub mod estimate;
 pub mod jobs;
 pub mod outputs;
 pub mod pictures;
+pub mod studies;
 pub mod submission;
 pub mod sweeps;

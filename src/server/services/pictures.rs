@@ -1,13 +1,17 @@
 //! Pictures drawn on request: a particle frame, a gauge's time series, a sweep's metric
-//! against its swept value. Drawing is CPU work, so it runs on a blocking thread.
+//! against its swept value (with error bars), a study's metric against the particle spacing.
+//! Drawing is CPU work, so it runs on a blocking thread.
 
 use crate::plots;
+use crate::plots::bars::{bar_png, BarPlot, BarPoint, BarSeries};
 use crate::server::error::{ApiError, Detail};
 use crate::server::services::jobs::{find_job, job_documents};
 use crate::server::services::outputs::{frame_path, FrameFormat};
-use crate::server::services::sweeps::{find_sweep, metric_names};
+use crate::server::services::studies::{study_result, StudyResult};
+use crate::server::services::sweeps::{find_sweep, metric_names, refined_results};
 use crate::server::state::AppState;
-use crate::server::store::SweepEntry;
+use crate::server::store::{SweepEntry, SweepRow};
+use crate::studies::MetricResult;
 
 /// The frame drawn with `style`: particles coloured with a colour bar, walls and nozzle shown,
 /// axes in metres at equal scale.
@@ -116,7 +120,28 @@ pub async fn gauge_png(
     line_png(plot).await
 }
 
-/// A sweep's metric (`gauge.stat`) against the swept value, one point per finished job.
+fn unknown_metric(what: &str, metric: &str, known: &[String]) -> ApiError {
+    ApiError::invalid(
+        "unknown_metric",
+        format!("{what} has no metric {metric:?}"),
+        vec![Detail::new(
+            "metric",
+            format!("expected one of {}", known.join(", ")),
+        )],
+    )
+}
+
+fn not_plottable(index: usize) -> ApiError {
+    ApiError::invalid(
+        "not_plottable",
+        "only a sweep over numbers can be plotted",
+        vec![Detail::new(format!("values[{index}]"), "is not a number")],
+    )
+}
+
+/// A sweep's metric (`gauge.stat`) against the swept value, one point per finished job; a
+/// mean carries the 95% interval of its time average as an error bar. A refined sweep's
+/// metric is drawn extrapolated to zero spacing (see [`refined_sweep_plot`]).
 pub async fn sweep_plot(
     state: &AppState,
     id: &str,
@@ -125,49 +150,159 @@ pub async fn sweep_plot(
     height: u32,
 ) -> Result<Vec<u8>, ApiError> {
     let row = find_sweep(state, id).await?;
+    if row.study_json.is_some() {
+        return refined_sweep_plot(state, &row, metric, width, height).await;
+    }
     let entries = state.store().sweep_entries(id).await?;
     let known = metric_names(&entries);
     if !known.iter().any(|m| m == metric) {
-        return Err(ApiError::invalid(
-            "unknown_metric",
-            format!("sweep {id} has no metric {metric:?}"),
-            vec![Detail::new(
-                "metric",
-                format!("expected one of {}", known.join(", ")),
-            )],
-        ));
+        return Err(unknown_metric(&format!("sweep {id}"), metric, &known));
     }
+    // The interval of a mean, stored beside it.
+    let interval = metric
+        .strip_suffix(".mean")
+        .map(|column| format!("{column}.mean_ci95"));
     let mut points = Vec::new();
     for (i, e) in entries.iter().enumerate() {
-        let Some(x) = e.value.as_f64() else {
-            return Err(ApiError::invalid(
-                "not_plottable",
-                "only a sweep over numbers can be plotted",
-                vec![Detail::new(format!("values[{i}]"), "is not a number")],
-            ));
-        };
-        points.push((x, e.metrics.get(metric).copied().flatten()));
+        let x = e.value.as_f64().ok_or_else(|| not_plottable(i))?;
+        if let Some(y) = e.metrics.get(metric).copied().flatten() {
+            let error = interval
+                .as_ref()
+                .and_then(|name| e.metrics.get(name).copied().flatten());
+            points.push(BarPoint { x, y, error });
+        }
     }
-    points.sort_by(|a, b| a.0.total_cmp(&b.0));
     let column = metric.rsplit_once('.').map_or(metric, |(c, _)| c);
     let unit = unit_of_column(state, &entries, column).await?;
-    let y_label = match unit {
-        Some(unit) => format!("{metric} ({unit})"),
-        None => metric.to_string(),
+    let label = if points.iter().any(|p| p.error.is_some()) {
+        format!("{metric} ± 95% of its time average")
+    } else {
+        metric.to_string()
     };
-    let plot = plots::LinePlot {
+    let plot = BarPlot {
         title: format!("{}: {metric} against {}", row.name, row.parameter),
         x_label: row.parameter.clone(),
-        y_label,
-        series: vec![plots::Series {
-            label: metric.to_string(),
+        y_label: with_unit(metric, unit),
+        series: vec![BarSeries {
+            label,
             points,
+            line: true,
+            hollow: false,
         }],
-        markers: true,
         width,
         height,
     };
-    line_png(plot).await
+    draw_bars(plot).await
+}
+
+fn with_unit(metric: &str, unit: Option<&str>) -> String {
+    match unit {
+        Some(unit) => format!("{metric} ({unit})"),
+        None => metric.to_string(),
+    }
+}
+
+/// A refined sweep's metric against the swept value: each value's extrapolation to zero
+/// spacing with its discretisation uncertainty (the GCI of the finest level, or the oscillation
+/// amplitude) as the error bar, beside the finest level's value with its time average's 95%
+/// interval.
+async fn refined_sweep_plot(
+    state: &AppState,
+    row: &SweepRow,
+    metric: &str,
+    width: u32,
+    height: u32,
+) -> Result<Vec<u8>, ApiError> {
+    let results = refined_results(state, &row.id).await?;
+    let known: Vec<String> = results
+        .first()
+        .map(|r| r.plan.metrics.iter().map(|m| m.name.clone()).collect())
+        .unwrap_or_default();
+    if !known.iter().any(|m| m == metric) {
+        return Err(unknown_metric(&format!("sweep {}", row.id), metric, &known));
+    }
+    let mut extrapolated = Vec::new();
+    let mut finest = Vec::new();
+    let mut unit = None;
+    for (i, result) in results.iter().enumerate() {
+        let x = result
+            .row
+            .sweep
+            .as_ref()
+            .and_then(|s| s.value.as_f64())
+            .ok_or_else(|| not_plottable(i))?;
+        let Some(m) = metric_result(result, metric) else {
+            continue;
+        };
+        unit = unit.or(m.unit);
+        if let Some(y) = m.convergence.as_ref().and_then(|c| c.extrapolated_value) {
+            extrapolated.push(BarPoint {
+                x,
+                y,
+                error: m.discretisation_uncertainty,
+            });
+        }
+        if let Some(f) = m.finest {
+            finest.push(BarPoint {
+                x,
+                y: f.value,
+                error: m.statistical_uncertainty,
+            });
+        }
+    }
+    let refine = results
+        .first()
+        .map_or("particles_across", |r| r.plan.refine.name());
+    let plot = BarPlot {
+        title: format!(
+            "{}: {metric} against {}, extrapolated in {refine}",
+            row.name, row.parameter
+        ),
+        x_label: row.parameter.clone(),
+        y_label: with_unit(metric, unit),
+        series: vec![
+            BarSeries {
+                label: "extrapolated to h = 0, ± discretisation uncertainty (GCI)".into(),
+                points: extrapolated,
+                line: true,
+                hollow: false,
+            },
+            BarSeries {
+                label: "finest level, ± 95% of the time average".into(),
+                points: finest,
+                line: false,
+                hollow: true,
+            },
+        ],
+        width,
+        height,
+    };
+    draw_bars(plot).await
+}
+
+fn metric_result<'a>(result: &'a StudyResult, metric: &str) -> Option<&'a MetricResult> {
+    result.table.metrics.iter().find(|m| m.metric == metric)
+}
+
+/// A study's metric against the particle spacing: the levels, the Richardson extrapolation
+/// to zero spacing and the finest level's error bar.
+pub async fn study_plot(
+    state: &AppState,
+    id: &str,
+    metric: &str,
+    width: u32,
+    height: u32,
+) -> Result<Vec<u8>, ApiError> {
+    let result = study_result(state, id).await?;
+    let Some(m) = metric_result(&result, metric).cloned() else {
+        let known: Vec<String> = result.plan.metrics.iter().map(|m| m.name.clone()).collect();
+        return Err(unknown_metric(&format!("study {id}"), metric, &known));
+    };
+    let title = format!("{}: {metric}", result.row.name);
+    tokio::task::spawn_blocking(move || crate::plots::study::study_png(&m, &title, width, height))
+        .await
+        .map_err(ApiError::internal)?
+        .map_err(ApiError::internal)
 }
 
 /// The unit of a gauge column, from the first job's case that has it.
@@ -191,6 +326,13 @@ async fn unit_of_column(
         .iter()
         .find(|g| g.columns(case.dimensions).iter().any(|c| c == column))
         .map(|g| plots::gauge_quantity(&g.kind, case.dimensions).1))
+}
+
+async fn draw_bars(plot: BarPlot) -> Result<Vec<u8>, ApiError> {
+    tokio::task::spawn_blocking(move || bar_png(&plot))
+        .await
+        .map_err(ApiError::internal)?
+        .map_err(ApiError::internal)
 }
 
 async fn line_png(plot: plots::LinePlot) -> Result<Vec<u8>, ApiError> {

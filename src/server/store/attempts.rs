@@ -185,14 +185,20 @@ impl Store {
         };
         if let Some(summary) = end.summary {
             for (name, stats) in &summary.gauges {
-                sqlx::query("INSERT OR REPLACE INTO metrics (job_id, name, last, max, mean) VALUES (?, ?, ?, ?, ?)")
-                    .bind(job_id)
-                    .bind(name)
-                    .bind(stats.last)
-                    .bind(stats.max)
-                    .bind(stats.mean)
-                    .execute(&mut *tx)
-                    .await?;
+                sqlx::query(
+                    "INSERT OR REPLACE INTO metrics \
+                         (job_id, name, last, max, mean, mean_standard_error, mean_ci95) \
+                     VALUES (?, ?, ?, ?, ?, ?, ?)",
+                )
+                .bind(job_id)
+                .bind(name)
+                .bind(stats.last)
+                .bind(stats.max)
+                .bind(stats.mean)
+                .bind(stats.mean_standard_error)
+                .bind(stats.mean_ci95)
+                .execute(&mut *tx)
+                .await?;
             }
             insert_samples_and_frames(&mut tx, job_id, &[], &summary.frames).await?;
         }

@@ -170,11 +170,13 @@ impl Store {
     /// The summary metrics of a finished run, by gauge column.
     pub async fn metrics(&self, job_id: &str) -> Result<Vec<MetricRow>, Error> {
         let Backend::Sqlite(pool) = &self.backend;
-        let rows =
-            sqlx::query("SELECT name, last, max, mean FROM metrics WHERE job_id = ? ORDER BY name")
-                .bind(job_id)
-                .fetch_all(pool)
-                .await?;
+        let rows = sqlx::query(
+            "SELECT name, last, max, mean, mean_standard_error, mean_ci95 FROM metrics \
+             WHERE job_id = ? ORDER BY name",
+        )
+        .bind(job_id)
+        .fetch_all(pool)
+        .await?;
         rows.iter()
             .map(|row| {
                 Ok(MetricRow {
@@ -182,6 +184,8 @@ impl Store {
                     last: row.try_get("last")?,
                     max: row.try_get("max")?,
                     mean: row.try_get("mean")?,
+                    mean_standard_error: row.try_get("mean_standard_error")?,
+                    mean_ci95: row.try_get("mean_ci95")?,
                 })
             })
             .collect()

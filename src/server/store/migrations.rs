@@ -22,6 +22,11 @@ const MIGRATIONS: &[(i64, &str, &str)] = &[
         "sweeps",
         include_str!("../../../migrations/0002_sweeps.sql"),
     ),
+    (
+        3,
+        "studies",
+        include_str!("../../../migrations/0003_studies.sql"),
+    ),
 ];
 
 /// How many migrations there are.

@@ -2,7 +2,7 @@
 //!
 //! [`Store`] is the one handle the layers above hold. Its methods are the transitions (the
 //! queue's claim, heartbeat, finish and requeue in [`queue`] and [`attempts`]) and the reads
-//! (jobs, cases, sweeps), each one statement or one transaction; no SQL lives outside this
+//! (jobs, cases, sweeps, studies), each one statement or one transaction; no SQL lives outside this
 //! folder, and nothing here knows about HTTP or the progress hub. Callers pass the clock
 //! (`now`, milliseconds) and the limits (queue size, lease, attempts) in, so the store decides
 //! nothing on its own.
@@ -19,6 +19,7 @@ mod jobs;
 mod migrations;
 mod queue;
 mod rows;
+mod studies;
 mod sweeps;
 
 use std::str::FromStr;
@@ -34,6 +35,7 @@ pub use rows::{
     parse_stored_case, CaseRow, FrameRow, JobDocuments, JobEvent, JobRow, JobStatus, MetricRow,
     Sample,
 };
+pub use studies::{NewStudy, StudyInsert, StudyLevelEntry, StudyLevelJob, StudyRow, SweepPlace};
 pub use sweeps::{NewSweep, SweepEntry, SweepRow, SweepValue, METRIC_STATS};
 
 /// The store's error: the database driver's, the same for every backend sqlx speaks.

@@ -186,13 +186,16 @@ impl Sample {
     }
 }
 
-/// A gauge column's summary statistics over a finished run.
+/// A gauge column's summary statistics over a finished run: `last`, then `max` and `mean` over
+/// the second half with the mean's standard error (batch means) and 95% half-width.
 #[derive(Clone, Debug, Serialize)]
 pub struct MetricRow {
     pub name: String,
     pub last: Option<f64>,
     pub max: Option<f64>,
     pub mean: Option<f64>,
+    pub mean_standard_error: Option<f64>,
+    pub mean_ci95: Option<f64>,
 }
 
 /// A particle frame a run wrote; the paths are relative to the job's folder.

@@ -6,11 +6,12 @@ use serde_json::Value;
 use sqlx::sqlite::SqliteRow;
 use sqlx::Row;
 
-use super::queue::{begin_immediate, insert_job_row};
+use super::queue::{begin_immediate, insert_job_row, Tx};
 use super::{decode_error, Backend, Error, JobStatus, NewJob, Store};
 
-/// The summary statistics of a gauge column, as the worker records them.
-pub const METRIC_STATS: [&str; 3] = ["last", "max", "mean"];
+/// The summary statistics of a gauge column, as the worker records them: the last sample, the
+/// maximum and mean over the second half, and the mean's standard error and 95% half-width.
+pub const METRIC_STATS: [&str; 5] = ["last", "max", "mean", "mean_standard_error", "mean_ci95"];
 
 /// A sweep as stored: what it starts from and what it varies.
 #[derive(Clone, Debug)]
@@ -24,9 +25,13 @@ pub struct SweepRow {
     pub name: String,
     pub dimensions: i64,
     pub created_at: i64,
+    /// A refined sweep's refinement (`{"refine", "metrics", "window"}`, JSON text): each of its
+    /// values is a study. `None` for a plain sweep, one job per value.
+    pub study_json: Option<String>,
 }
 
-const SWEEP_COLUMNS: &str = "seq, id, template, base_json, parameter, name, dimensions, created_at";
+const SWEEP_COLUMNS: &str =
+    "seq, id, template, base_json, parameter, name, dimensions, created_at, study_json";
 
 impl SweepRow {
     fn from_row(row: &SqliteRow) -> Result<Self, Error> {
@@ -39,6 +44,7 @@ impl SweepRow {
             name: row.try_get("name")?,
             dimensions: row.try_get("dimensions")?,
             created_at: row.try_get("created_at")?,
+            study_json: row.try_get("study_json")?,
         })
     }
 }
@@ -51,6 +57,32 @@ pub struct NewSweep<'a> {
     pub parameter: &'a str,
     pub name: &'a str,
     pub dimensions: i64,
+    /// A refined sweep's refinement, JSON text (see [`SweepRow::study_json`]).
+    pub study_json: Option<&'a str>,
+}
+
+/// Writes the sweep's own row inside `tx`.
+pub(super) async fn insert_sweep_row(
+    tx: &mut Tx,
+    sweep: &NewSweep<'_>,
+    now: i64,
+) -> Result<(), Error> {
+    sqlx::query(
+        "INSERT INTO sweeps (id, template, base_json, parameter, name, dimensions, created_at, \
+             study_json) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(sweep.id)
+    .bind(sweep.template)
+    .bind(sweep.base_json)
+    .bind(sweep.parameter)
+    .bind(sweep.name)
+    .bind(sweep.dimensions)
+    .bind(now)
+    .bind(sweep.study_json)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
 }
 
 /// One value of a new sweep and the job that runs it.
@@ -95,19 +127,7 @@ impl Store {
             tx.rollback().await?;
             return Ok(false);
         }
-        sqlx::query(
-            "INSERT INTO sweeps (id, template, base_json, parameter, name, dimensions, created_at) \
-             VALUES (?, ?, ?, ?, ?, ?, ?)",
-        )
-        .bind(sweep.id)
-        .bind(sweep.template)
-        .bind(sweep.base_json)
-        .bind(sweep.parameter)
-        .bind(sweep.name)
-        .bind(sweep.dimensions)
-        .bind(now)
-        .execute(&mut *tx)
-        .await?;
+        insert_sweep_row(&mut tx, sweep, now).await?;
         let message = format!("submitted by sweep {}", sweep.id);
         for (i, value) in values.iter().enumerate() {
             // The queue's capacity for the whole sweep was checked above, in this transaction.
@@ -188,7 +208,7 @@ impl Store {
             });
         }
         let metric_rows = sqlx::query(
-            "SELECT m.job_id, m.name, m.last, m.max, m.mean \
+            "SELECT m.job_id, m.name, m.last, m.max, m.mean, m.mean_standard_error, m.mean_ci95 \
              FROM sweep_jobs sj JOIN metrics m ON m.job_id = sj.job_id WHERE sj.sweep_id = ?",
         )
         .bind(id)
@@ -205,5 +225,16 @@ impl Store {
             }
         }
         Ok(out)
+    }
+
+    /// Deletes the sweep, its list of values and (through the foreign key) its studies; the
+    /// jobs are the caller's to delete first. Returns false when there was no such sweep.
+    pub async fn delete_sweep(&self, id: &str) -> Result<bool, Error> {
+        let Backend::Sqlite(pool) = &self.backend;
+        let done = sqlx::query("DELETE FROM sweeps WHERE id = ?")
+            .bind(id)
+            .execute(pool)
+            .await?;
+        Ok(done.rows_affected() > 0)
     }
 }

@@ -23,7 +23,7 @@ const SWEEP_FIELDS: [&str; 9] = [
 ];
 
 /// The most values one sweep may have: each is a job, and the queue has its own limit too.
-const MAX_VALUES: usize = 200;
+pub(super) const MAX_VALUES: usize = 200;
 
 /// What a sweep varies.
 pub enum Base {
@@ -58,6 +58,62 @@ pub struct Built {
     pub options: JobOptions,
 }
 
+/// Reads `parameter`: a template parameter name or a JSON path into the case, with its steps
+/// (`None` when it is not a path; the problem is reported).
+pub(super) fn read_parameter(
+    fields: &Map<String, Value>,
+    details: &mut Vec<Detail>,
+) -> Option<(String, Option<Vec<Step>>)> {
+    let parameter = match fields.get("parameter") {
+        Some(Value::String(p)) if !p.is_empty() => p.clone(),
+        Some(_) => {
+            details.push(Detail::new(
+                "parameter",
+                "must be a template parameter name or a JSON path into the case",
+            ));
+            return None;
+        }
+        None => {
+            details.push(Detail::new(
+                "parameter",
+                "required: the template parameter or case field to vary",
+            ));
+            return None;
+        }
+    };
+    let steps = parse_path(&parameter);
+    if steps.is_none() {
+        details.push(Detail::new(
+            "parameter",
+            "not a JSON path such as fluid.sound_speed or inlets[0].speed",
+        ));
+    }
+    Some((parameter, steps))
+}
+
+/// Reads `values`: 1 to [`MAX_VALUES`] of them.
+pub(super) fn read_values(
+    fields: &Map<String, Value>,
+    details: &mut Vec<Detail>,
+) -> Option<Vec<Value>> {
+    match fields.get("values") {
+        Some(Value::Array(values)) if !values.is_empty() && values.len() <= MAX_VALUES => {
+            Some(values.clone())
+        }
+        Some(_) => {
+            details.push(Detail::new(
+                "values",
+                format!("must be a list of 1 to {MAX_VALUES} values"),
+            ));
+            None
+        }
+        None => {
+            details.push(Detail::new("values", "required: the values to sweep over"));
+            None
+        }
+    }
+}
+
 /// Reads a sweep request and builds every value's case; every problem with its path.
 pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
     let mut details = Vec::new();
@@ -68,7 +124,12 @@ pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
         )]));
     };
     for key in fields.keys() {
-        if !SWEEP_FIELDS.contains(&key.as_str()) {
+        if matches!(key.as_str(), "metrics" | "window") {
+            details.push(Detail::new(
+                key.clone(),
+                "belongs to a sweep with a refinement: give refine too, or leave it out",
+            ));
+        } else if !SWEEP_FIELDS.contains(&key.as_str()) {
             details.push(Detail::new(
                 key.clone(),
                 format!("unknown field; expected one of {}", SWEEP_FIELDS.join(", ")),
@@ -85,49 +146,11 @@ pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
             ),
         ));
     }
-    let parameter = match fields.get("parameter") {
-        Some(Value::String(p)) if !p.is_empty() => Some(p.clone()),
-        Some(_) => {
-            details.push(Detail::new(
-                "parameter",
-                "must be a template parameter name or a JSON path into the case",
-            ));
-            None
-        }
-        None => {
-            details.push(Detail::new(
-                "parameter",
-                "required: the template parameter or case field to vary",
-            ));
-            None
-        }
+    let (parameter, steps) = match read_parameter(fields, &mut details) {
+        Some((parameter, steps)) => (Some(parameter), steps),
+        None => (None, None),
     };
-    let steps = parameter.as_deref().and_then(|p| {
-        let steps = parse_path(p);
-        if steps.is_none() {
-            details.push(Detail::new(
-                "parameter",
-                "not a JSON path such as fluid.sound_speed or inlets[0].speed",
-            ));
-        }
-        steps
-    });
-    let values = match fields.get("values") {
-        Some(Value::Array(values)) if !values.is_empty() && values.len() <= MAX_VALUES => {
-            Some(values.clone())
-        }
-        Some(_) => {
-            details.push(Detail::new(
-                "values",
-                format!("must be a list of 1 to {MAX_VALUES} values"),
-            ));
-            None
-        }
-        None => {
-            details.push(Detail::new("values", "required: the values to sweep over"));
-            None
-        }
-    };
+    let values = read_values(fields, &mut details);
 
     let base = match (fields.get("template"), fields.get("case")) {
         (Some(_), Some(_)) => {
@@ -298,6 +321,6 @@ pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
     })
 }
 
-fn invalid_sweep(details: Vec<Detail>) -> ApiError {
+pub(super) fn invalid_sweep(details: Vec<Detail>) -> ApiError {
     invalid_request(details, "invalid_sweep", "the sweep")
 }

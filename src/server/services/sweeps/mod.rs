@@ -11,15 +11,20 @@
 //! the paper's figure 4 (spread width against Froude number) one request and one table.
 
 mod build;
+mod refined;
 
 use crate::server::error::ApiError;
-use crate::server::services::jobs::cancel_job;
+use crate::server::services::jobs::{batch_status, cancel_job};
+use crate::server::services::studies::{cancel_levels, delete_batch_jobs};
 use crate::server::services::submission::{new_job, FrozenCase};
 use crate::server::state::AppState;
 use crate::server::store::{JobStatus, NewSweep, SweepEntry, SweepRow, SweepValue, METRIC_STATS};
 use crate::server::time::now_ms;
 
 pub use build::{build, value_text, Base, Built};
+pub use refined::{
+    build_refined, refined_entries, refined_results, submit_refined, Refined, RefinedEntry,
+};
 
 /// Queues a built sweep: the sweep and one job per value in one transaction, or 429 with
 /// nothing queued when the queue has no room for all of them. Returns the sweep's id.
@@ -79,6 +84,7 @@ pub async fn submit_sweep(state: &AppState, built: &Built) -> Result<String, Api
         parameter,
         name: &name,
         dimensions: first.dimensions as i64,
+        study_json: None,
     };
     let settings = state.settings();
     let inserted = state
@@ -103,8 +109,8 @@ pub async fn find_sweep(state: &AppState, id: &str) -> Result<SweepRow, ApiError
         .ok_or_else(|| ApiError::not_found(format!("no sweep {id}")))
 }
 
-/// Cancels every job of the sweep that has not finished, as cancelling each job would;
-/// returns whether some are still stopping.
+/// Cancels every job of the sweep that has not finished (a refined sweep's: every level of
+/// every study), as cancelling each job would; returns whether some are still stopping.
 pub async fn cancel_sweep(state: &AppState, id: &str) -> Result<bool, ApiError> {
     find_sweep(state, id).await?;
     let mut stopping = false;
@@ -114,8 +120,32 @@ pub async fn cancel_sweep(state: &AppState, id: &str) -> Result<bool, ApiError> 
             stopping |= after == Some(JobStatus::Cancelling);
         }
     }
+    for entry in refined_entries(state, id).await? {
+        stopping |= cancel_levels(state, &entry.levels).await?;
+    }
     tracing::info!(sweep = %id, "sweep cancelled");
     Ok(stopping)
+}
+
+/// Removes a finished sweep with all its jobs (a refined sweep's studies too); 409 with
+/// nothing deleted while any of its jobs is queued or running.
+pub async fn delete_sweep(state: &AppState, id: &str) -> Result<(), ApiError> {
+    find_sweep(state, id).await?;
+    let entries = state.store().sweep_entries(id).await?;
+    let refined = refined_entries(state, id).await?;
+    let jobs: Vec<(&str, Option<JobStatus>)> = entries
+        .iter()
+        .map(|e| (e.job_id.as_str(), e.status))
+        .chain(
+            refined
+                .iter()
+                .flat_map(|r| r.levels.iter().map(|l| (l.job_id.as_str(), l.status))),
+        )
+        .collect();
+    delete_batch_jobs(state, "sweep", id, &jobs).await?;
+    state.store().delete_sweep(id).await?;
+    tracing::info!(sweep = %id, "sweep deleted");
+    Ok(())
 }
 
 /// The summary metric names of a sweep, in gauge order: every column of every job's gauges
@@ -135,27 +165,9 @@ pub fn metric_names(entries: &[SweepEntry]) -> Vec<String> {
     names
 }
 
-/// The sweep's overall state: `queued` or `running` while any job is, then `succeeded`,
-/// `failed` or `cancelled` when all its jobs ended so, or `finished` for a mix.
+/// The sweep's overall state over its jobs (see [`batch_status`]).
 pub fn overall_status(entries: &[SweepEntry]) -> &'static str {
-    let statuses: Vec<Option<JobStatus>> = entries.iter().map(|e| e.status).collect();
-    let active = |s: &Option<JobStatus>| matches!(s, Some(s) if !s.is_terminal());
-    if statuses.iter().any(active) {
-        let running = statuses
-            .iter()
-            .any(|s| matches!(s, Some(JobStatus::Running | JobStatus::Cancelling)));
-        return if running { "running" } else { "queued" };
-    }
-    let all = |want: JobStatus| statuses.iter().all(|s| *s == Some(want));
-    if all(JobStatus::Succeeded) {
-        "succeeded"
-    } else if all(JobStatus::Failed) {
-        "failed"
-    } else if all(JobStatus::Cancelled) {
-        "cancelled"
-    } else {
-        "finished"
-    }
+    batch_status(&entries.iter().map(|e| e.status).collect::<Vec<_>>())
 }
 
 #[cfg(test)]
@@ -203,9 +215,13 @@ mod tests {
                 "fountain.last",
                 "fountain.max",
                 "fountain.mean",
+                "fountain.mean_standard_error",
+                "fountain.mean_ci95",
                 "wall_force.x.last",
                 "wall_force.x.max",
-                "wall_force.x.mean"
+                "wall_force.x.mean",
+                "wall_force.x.mean_standard_error",
+                "wall_force.x.mean_ci95",
             ]
         );
     }
