@@ -12,6 +12,13 @@ info:
     `{path, reason}` for each problem of a 422 (empty otherwise). Lists are newest first and
     paged with `limit` and the opaque `next_cursor` of the previous page. `GET /v1/jobs` and
     `GET /v1/jobs/{id}` carry an `ETag`; send it back in `If-None-Match` to get `304`.
+
+    Every response carries an `x-request-id` (the request's own, if it sent a short printable
+    one; a new UUID otherwise), which the server's log lines of that request name too.
+
+    Nodes: `jetsph serve` answers this whole API; `jetsph worker` nodes run jobs from the same
+    database and answer only `GET /healthz` and `GET /metrics`. With PostgreSQL as the database
+    any API node serves any job and streams its progress wherever it runs.
   license:
     name: MIT
 servers:
@@ -40,6 +47,25 @@ paths:
           content:
             application/json:
               schema: { type: object }
+  /metrics:
+    get:
+      operationId: prometheusMetrics
+      tags: [health]
+      summary: This node's counters and the cluster's queue, in Prometheus' text format.
+      description: |
+        `jetsph_jobs{status}` (jobs in the database by status), `jetsph_running_jobs{node}`
+        (running jobs by the node that holds their lease), `jetsph_node_running_jobs`,
+        `jetsph_node_workers`, the histograms `jetsph_http_request_duration_seconds{method,
+        route, status}`, `jetsph_claim_duration_seconds` and `jetsph_job_duration_seconds{status}`,
+        the counters `jetsph_jobs_claimed_total`, `jetsph_fluid_particle_updates_total` and
+        `jetsph_stepping_seconds_total`, and the gauge `jetsph_fluid_particle_updates_per_second`
+        (of the last run that ended on the node).
+      responses:
+        "200":
+          description: The exposition format 0.0.4.
+          content:
+            text/plain:
+              schema: { type: string }
   /v1/cases/validate:
     post:
       operationId: validateCase
@@ -908,9 +934,13 @@ components:
       properties:
         status: { type: string, enum: [ok, shutting_down] }
         version: { type: string }
-        queued: { type: integer }
-        running: { type: integer }
-        workers: { type: integer }
+        role: { type: string, enum: [serve, worker], description: "What this node runs." }
+        node: { type: string, description: "This process's name as a lease owner." }
+        database: { type: string, enum: [sqlite, postgres] }
+        queued: { type: integer, description: "Jobs queued in the whole database." }
+        running: { type: integer, description: "Jobs running anywhere." }
+        workers: { type: integer, description: "Workers on this node (0: API only)." }
+        running_here: { type: integer, description: "Jobs running on this node now." }
         threads_per_job: { type: integer }
     ProgressMessage:
       type: object

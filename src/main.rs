@@ -19,8 +19,12 @@ struct Cli {
 enum Command {
     /// Run a case file to its end and write summary.json, gauges.csv and frames/.
     Run(jetsph::cli::run::RunArgs),
-    /// Serve the HTTP API: a job queue on an embedded SQLite file, workers, WebSocket progress.
+    /// Serve the HTTP API: a job queue on an embedded SQLite file (or a shared PostgreSQL),
+    /// workers (none with --workers 0), WebSocket progress.
     Serve(jetsph::server::ServeArgs),
+    /// Run jobs from a shared database without serving the API: a worker node. Its port
+    /// answers GET /healthz (and /metrics) for orchestrators.
+    Worker(jetsph::server::ServeArgs),
     /// Run the validation suite (Couette flow, elliptical drop, bursting dam, free jet, still
     /// tank) against its references; exits non-zero if any check fails.
     Validate(jetsph::cli::validate::ValidateArgs),
@@ -31,6 +35,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Run(args) => jetsph::cli::run::main(args),
         Command::Serve(args) => jetsph::server::main(args),
+        Command::Worker(args) => jetsph::server::worker_main(args),
         Command::Validate(args) => jetsph::cli::validate::main(args),
     }
 }

@@ -8,10 +8,15 @@ use std::time::Duration;
 use serde_json::{json, Value};
 use server_support::*;
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn bad_requests_get_their_status_and_the_error_shape() {
+on_both_databases!(
+    bad_requests_get_their_status_and_the_error_shape,
+    a_full_queue_answers_429_and_a_running_job_cannot_be_deleted,
+    etags_answer_304_and_saved_cases_page_newest_first,
+);
+
+async fn bad_requests_get_their_status_and_the_error_shape(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &["--max-body-bytes", "4096"]);
+    let server = Server::start_with(&db, dir.path(), &["--max-body-bytes", "4096"]);
     let client = client();
 
     // 400: a body that is not JSON, an empty body, a bad query, a bad idempotency key.
@@ -186,7 +191,7 @@ async fn bad_requests_get_their_status_and_the_error_shape() {
     let body = expect_error(response, 422, "invalid_request").await;
     assert_eq!(body["error"]["details"][0]["path"], "case_id");
     // A case over the server's particle limit.
-    let limited = Server::start(&dir.path().join("limited"), &["--max-particles", "10"]);
+    let limited = Server::start_with(&db, &dir.path().join("limited"), &["--max-particles", "10"]);
     let response = client
         .post(limited.url("/v1/cases/validate"))
         .json(&smoke_case())
@@ -196,10 +201,9 @@ async fn bad_requests_get_their_status_and_the_error_shape() {
     expect_error(response, 422, "invalid_case").await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_full_queue_answers_429_and_a_running_job_cannot_be_deleted() {
+async fn a_full_queue_answers_429_and_a_running_job_cannot_be_deleted(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &["--max-queued-jobs", "1"]);
+    let server = Server::start_with(&db, dir.path(), &["--max-queued-jobs", "1"]);
     let client = client();
 
     let first = submit(&client, &server, &json!({ "case": long_case(2.0) })).await;
@@ -261,10 +265,9 @@ async fn a_full_queue_answers_429_and_a_running_job_cannot_be_deleted() {
     submit(&client, &server, &json!({ "case": smoke_case() })).await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn etags_answer_304_and_saved_cases_page_newest_first() {
+async fn etags_answer_304_and_saved_cases_page_newest_first(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     // Validation: an estimate from the Courant condition.

@@ -8,10 +8,15 @@ use std::time::{Duration, Instant};
 use serde_json::{json, Value};
 use server_support::*;
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn smoke_job_streams_progress_then_serves_metrics_and_frames() {
+on_both_databases!(
+    smoke_job_streams_progress_then_serves_metrics_and_frames,
+    cancel_a_queued_job_at_once_and_a_running_one_within_a_second,
+    an_idempotency_key_makes_a_retry_return_the_first_job,
+);
+
+async fn smoke_job_streams_progress_then_serves_metrics_and_frames(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     let response = client
@@ -194,10 +199,9 @@ async fn smoke_job_streams_progress_then_serves_metrics_and_frames() {
     assert_eq!(other["jobs"].as_array().map(Vec::len), Some(0));
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn cancel_a_queued_job_at_once_and_a_running_one_within_a_second() {
+async fn cancel_a_queued_job_at_once_and_a_running_one_within_a_second(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     let running = submit(&client, &server, &json!({ "case": long_case(2.0) })).await;
@@ -319,10 +323,9 @@ async fn cancel_a_queued_job_at_once_and_a_running_one_within_a_second() {
         .expect("cancel");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn an_idempotency_key_makes_a_retry_return_the_first_job() {
+async fn an_idempotency_key_makes_a_retry_return_the_first_job(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
     let body = json!({ "case": smoke_case(), "tags": ["retry"] });
 

@@ -72,7 +72,9 @@ async fn every_documented_route_reaches_a_handler() {
     let store = jetsph::server::Store::open(&settings.database)
         .await
         .expect("the database opens");
-    let app = jetsph::server::app(jetsph::server::AppState::new(store, settings));
+    let objects = jetsph::server::objects::Objects::open(&settings.store, &settings.data_dir)
+        .expect("the local store opens");
+    let app = jetsph::server::app(jetsph::server::AppState::new(store, objects, settings));
     for (method, path) in documented() {
         let uri = path.replace("{id}", "no-such-id").replace("{index}", "0");
         let request = Request::builder()

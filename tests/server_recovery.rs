@@ -9,11 +9,15 @@ use std::time::Duration;
 use serde_json::{json, Value};
 use server_support::*;
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_job_interrupted_by_kill_9_runs_again_after_a_restart() {
+on_both_databases!(
+    a_job_interrupted_by_kill_9_runs_again_after_a_restart,
+    sigterm_hands_a_running_job_back_to_the_queue,
+);
+
+async fn a_job_interrupted_by_kill_9_runs_again_after_a_restart(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
     let client = client();
-    let mut server = Server::start(dir.path(), &[]);
+    let mut server = Server::start_with(&db, dir.path(), &[]);
     let job = submit(
         &client,
         &server,
@@ -33,7 +37,7 @@ async fn a_job_interrupted_by_kill_9_runs_again_after_a_restart() {
     );
     server.kill9();
 
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let job = wait_for(&client, &server, &id, Duration::from_secs(60), |j| {
         status(j) == "succeeded"
     })
@@ -77,7 +81,7 @@ async fn a_job_interrupted_by_kill_9_runs_again_after_a_restart() {
     // The finished job survives another kill -9 and restart: record, metrics, frames.
     let mut server = server;
     server.kill9();
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let again = get_json(&client, &server, &format!("/v1/jobs/{id}")).await;
     assert_eq!(status(&again), "succeeded");
     assert_eq!(again["summary"], job["summary"]);
@@ -92,11 +96,10 @@ async fn a_job_interrupted_by_kill_9_runs_again_after_a_restart() {
     assert!(response.text().await.expect("VTU").contains("<VTKFile"));
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn sigterm_hands_a_running_job_back_to_the_queue() {
+async fn sigterm_hands_a_running_job_back_to_the_queue(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
     let client = client();
-    let mut server = Server::start(dir.path(), &[]);
+    let mut server = Server::start_with(&db, dir.path(), &[]);
     let job = submit(&client, &server, &json!({ "case": smoke_case() })).await;
     let id = job["id"].as_str().expect("id").to_string();
     wait_for(&client, &server, &id, Duration::from_secs(20), |j| {
@@ -108,7 +111,7 @@ async fn sigterm_hands_a_running_job_back_to_the_queue() {
         "the server exits cleanly on SIGTERM"
     );
 
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let job = wait_for(&client, &server, &id, Duration::from_secs(30), |j| {
         status(j) == "succeeded"
     })

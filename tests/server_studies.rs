@@ -11,6 +11,13 @@ use std::time::{Duration, Instant};
 use serde_json::{json, Value};
 use server_support::*;
 
+on_both_databases!(
+    templates_and_presets_expand_and_bad_parameters_are_located,
+    a_template_job_runs_and_draws_its_frames_and_gauges,
+    a_sweep_queues_its_jobs_tabulates_them_and_plots_a_metric,
+    cancelling_a_sweep_cancels_its_jobs,
+);
+
 /// A plane jet this machine runs in a second or two.
 fn coarse_jet(duration: f64) -> Value {
     json!({ "particles_across": 4, "duration": duration, "frames": 4 })
@@ -82,10 +89,9 @@ async fn get_error(
     expect_error(response, status, code).await
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn templates_and_presets_expand_and_bad_parameters_are_located() {
+async fn templates_and_presets_expand_and_bad_parameters_are_located(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     let catalogue = get_json(&client, &server, "/v1/templates").await;
@@ -304,10 +310,9 @@ async fn templates_and_presets_expand_and_bad_parameters_are_located() {
     .await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_template_job_runs_and_draws_its_frames_and_gauges() {
+async fn a_template_job_runs_and_draws_its_frames_and_gauges(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     let job = submit(
@@ -419,10 +424,9 @@ async fn a_template_job_runs_and_draws_its_frames_and_gauges() {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_sweep_queues_its_jobs_tabulates_them_and_plots_a_metric() {
+async fn a_sweep_queues_its_jobs_tabulates_them_and_plots_a_metric(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     let response = post(
@@ -540,10 +544,9 @@ async fn a_sweep_queues_its_jobs_tabulates_them_and_plots_a_metric() {
     assert_eq!(listed["sweeps"][0]["status"], "succeeded");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn cancelling_a_sweep_cancels_its_jobs() {
+async fn cancelling_a_sweep_cancels_its_jobs(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     // A sweep over a case path; long runs, so that one is running and the rest are queued.

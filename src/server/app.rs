@@ -7,15 +7,17 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use axum::extract::DefaultBodyLimit;
-use axum::Router;
+use axum::{middleware, Router};
 use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::trace::TraceLayer;
 
 use super::error;
+use super::objects::Objects;
 use super::routes::routes;
-use super::settings::{ServeArgs, Settings};
+use super::routes::{health, observe};
+use super::settings::{Role, ServeArgs, Settings};
 use super::state::AppState;
-use super::store::Store;
+use super::store::{Store, StoreOptions};
 use super::time::now_ms;
 
 /// The whole HTTP application, without a socket: tests drive it with `tower::ServiceExt`.
@@ -31,12 +33,41 @@ pub fn app(state: AppState) -> Router {
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(TraceLayer::new_for_http())
         .layer(CatchPanicLayer::custom(error::panic_response))
+        .route_layer(middleware::from_fn_with_state(
+            state.clone(),
+            observe::observe,
+        ))
+        .with_state(state)
+}
+
+/// What a `jetsph worker` node answers on its port: the health check (for orchestrators'
+/// probes) and nothing of the public API.
+pub fn worker_app(state: AppState) -> Router {
+    Router::new()
+        .route("/healthz", axum::routing::get(health::healthz))
+        .route("/metrics", axum::routing::get(observe::prometheus))
+        .fallback(error::route_not_found)
+        .layer(TraceLayer::new_for_http())
+        .layer(CatchPanicLayer::custom(error::panic_response))
+        .route_layer(middleware::from_fn_with_state(
+            state.clone(),
+            observe::observe,
+        ))
         .with_state(state)
 }
 
 /// `jetsph serve`: runs the server until Ctrl-C or SIGTERM.
 pub fn main(args: ServeArgs) -> ExitCode {
-    let settings = match Settings::from_args(args) {
+    run_node(Settings::from_args(args))
+}
+
+/// `jetsph worker`: runs a worker node until Ctrl-C or SIGTERM.
+pub fn worker_main(args: ServeArgs) -> ExitCode {
+    run_node(Settings::for_worker_node(args))
+}
+
+fn run_node(settings: Result<Settings, String>) -> ExitCode {
+    let settings = match settings {
         Ok(settings) => settings,
         Err(message) => {
             eprintln!("error: {message}");
@@ -118,7 +149,7 @@ pub async fn serve(
             settings.data_dir.display()
         )
     })?;
-    let store = Store::open(&settings.database)
+    let store = Store::open_with(&settings.database, &StoreOptions::for_lease(settings.lease))
         .await
         .map_err(|e| format!("cannot open the database {}: {e}", settings.database))?;
     let listener = tokio::net::TcpListener::bind(&settings.bind)
@@ -128,7 +159,9 @@ pub async fn serve(
         .local_addr()
         .map_err(|e| format!("cannot read the listening address: {e}"))?;
 
-    let state = AppState::new(store, settings);
+    let objects = Objects::open(&settings.store, &settings.data_dir)
+        .map_err(|e| format!("cannot open the result store {}: {e}", settings.store))?;
+    let state = AppState::new(store, objects, settings);
     let recovered = state
         .runs()
         .recover_expired(now_ms())
@@ -146,8 +179,10 @@ pub async fn serve(
     println!("jetsph listening on http://{addr}");
     tracing::info!(
         %addr,
+        role = ?state.settings().role,
         data_dir = %state.settings().data_dir.display(),
         database = %state.settings().database,
+        store = %state.settings().store,
         workers = state.settings().workers,
         threads_per_job = state.settings().threads_per_job,
         "jetsph serving"
@@ -159,7 +194,11 @@ pub async fn serve(
         tracing::info!("shutting down: running jobs go back to the queue");
         shutdown_state.begin_shutdown();
     };
-    let served = axum::serve(listener, app(state.clone()))
+    let router = match state.settings().role {
+        Role::Serve => app(state.clone()),
+        Role::Worker => worker_app(state.clone()),
+    };
+    let served = axum::serve(listener, router)
         .with_graceful_shutdown(graceful)
         .await;
     // Make sure the workers stop even if the server ended for another reason.

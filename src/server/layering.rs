@@ -15,24 +15,32 @@ const ALLOWED: &[(&str, &[&str])] = &[
     (
         "app",
         &[
-            "routes", "services", "state", "runs", "store", "error", "settings", "time",
+            "routes", "services", "state", "runs", "store", "objects", "error", "settings",
+            "metrics", "time",
         ],
     ),
     (
         "routes",
         &[
-            "services", "state", "runs", "store", "error", "settings", "time",
+            "services", "state", "runs", "store", "objects", "error", "settings", "metrics", "time",
         ],
     ),
     (
         "services",
-        &["state", "runs", "store", "error", "settings", "time"],
+        &[
+            "state", "runs", "store", "objects", "error", "settings", "metrics", "time",
+        ],
     ),
-    ("state", &["runs", "store", "settings"]),
-    ("runs", &["store", "settings", "time"]),
+    (
+        "state",
+        &["runs", "store", "objects", "settings", "metrics"],
+    ),
+    ("runs", &["store", "objects", "settings", "metrics", "time"]),
     ("store", &["time"]),
+    ("objects", &[]),
+    ("metrics", &[]),
     ("error", &["store"]),
-    ("settings", &["store"]),
+    ("settings", &["store", "objects"]),
     ("time", &[]),
 ];
 
@@ -43,6 +51,11 @@ const FORBIDDEN_WORDS: &[(&str, &[&str])] = &[
         &["axum", "tower_http", "hub", "Hub", "AppState", "ApiError"],
     ),
     ("runs", &["axum", "tower_http", "AppState", "ApiError"]),
+    (
+        "objects",
+        &["sqlx", "axum", "hub", "Hub", "AppState", "ApiError"],
+    ),
+    ("metrics", &["sqlx", "axum", "AppState", "ApiError"]),
     ("state", &["axum", "sqlx"]),
     ("services", &["axum", "sqlx"]),
     ("routes", &["sqlx"]),

@@ -1,9 +1,11 @@
 //! `jetsph serve`: the HTTP service around the solver.
 //!
-//! One process, one SQLite file: the `jobs` table is the queue, workers claim jobs from it and
-//! run them on blocking threads (each with its own rayon pool inside `run_case`), and the API
-//! reads what the workers write. Nothing here keeps state that a restart would lose, apart
-//! from the live progress fan-out to WebSocket watchers.
+//! One database (an SQLite file, or a PostgreSQL that several nodes share): the `jobs` table is
+//! the queue, workers claim jobs from it and run them on blocking threads (each with its own
+//! rayon pool inside `run_case`), and the API reads what the workers write; the runs' files go
+//! to an object store. Nodes are `jetsph serve` (API and workers, or the API alone with
+//! `--workers 0`) and `jetsph worker` (workers alone). Nothing here keeps state that a restart
+//! would lose, apart from the live progress fan-out to WebSocket watchers.
 //!
 //! The layers, each importing only those below it (`layering::the_layers_import_downward_only`
 //! checks it):
@@ -18,6 +20,9 @@
 //! * [`runs`]: the workers, the recorder and the progress hub; built from the store, the
 //!   settings and a runner, never from the application state.
 //! * [`store`]: every query and state transition; knows neither HTTP nor the hub.
+//! * [`objects`]: the bytes of the runs (frames, summaries, series) in an object store, the
+//!   local data directory or S3; knows neither the database nor HTTP.
+//! * [`metrics`]: the Prometheus counters and histograms every layer above records into.
 //!
 //! Beside them: [`error`] (the one error shape, [`ApiError`]), [`settings`] (flags and
 //! environment) and [`time`] (timestamps).
@@ -26,6 +31,8 @@ pub mod app;
 pub mod error;
 #[cfg(test)]
 mod layering;
+pub mod metrics;
+pub mod objects;
 pub mod routes;
 pub mod runs;
 pub mod services;
@@ -34,10 +41,10 @@ pub mod state;
 pub mod store;
 pub mod time;
 
-pub use app::{app, main, serve};
+pub use app::{app, main, serve, worker_app, worker_main};
 pub use error::ApiError;
 pub use routes::{route_table, routes, Route};
 pub use runs::{CaseRunner, SolverRunner};
-pub use settings::{ServeArgs, Settings};
+pub use settings::{Role, ServeArgs, Settings};
 pub use state::AppState;
 pub use store::Store;

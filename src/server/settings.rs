@@ -5,6 +5,7 @@ use std::time::Duration;
 
 use clap::Args;
 
+pub use super::objects::StoreUrl;
 pub use super::store::Database;
 
 /// `jetsph serve [--bind ADDR] [--data-dir DIR] ...`
@@ -16,12 +17,18 @@ pub struct ServeArgs {
     /// Where the database (by default) and the job output folders live.
     #[arg(long, env = "JETSPH_DATA_DIR", default_value = "./jetsph-data")]
     pub data_dir: PathBuf,
-    /// SQLite database URL; default sqlite://DATA_DIR/jetsph.db (created if missing).
+    /// Database URL: sqlite://FILE (default sqlite://DATA_DIR/jetsph.db, created if missing)
+    /// or postgres://USER:PASSWORD@HOST/DB, the queue that several nodes share.
     #[arg(long, env = "JETSPH_DATABASE_URL")]
     pub database_url: Option<String>,
-    /// Jobs that run at the same time.
+    /// Where the runs' files go: `file` (the default: DATA_DIR/jobs) or s3://BUCKET/PREFIX,
+    /// configured by the AWS_* variables (AWS_ENDPOINT, AWS_ACCESS_KEY_ID, ...).
+    #[arg(long = "store", env = "JETSPH_STORE")]
+    pub store: Option<String>,
+    /// Jobs that run at the same time on this node; 0 serves the API only (the jobs run on
+    /// `jetsph worker` nodes sharing the database).
     #[arg(long, env = "JETSPH_WORKERS", default_value_t = 1,
-          value_parser = clap::value_parser!(u32).range(1..=256))]
+          value_parser = clap::value_parser!(u32).range(0..=256))]
     pub workers: u32,
     /// Solver threads of a job that does not ask for a number (default: cores / workers).
     #[arg(long, env = "JETSPH_THREADS_PER_JOB",
@@ -55,12 +62,24 @@ pub struct ServeArgs {
     pub log: String,
 }
 
+/// What a node does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// `jetsph serve`: the API, and `workers` workers (none with `--workers 0`).
+    Serve,
+    /// `jetsph worker`: workers only; its HTTP port answers the health and metrics endpoints
+    /// and nothing else.
+    Worker,
+}
+
 /// The resolved settings the server runs with.
 #[derive(Clone, Debug)]
 pub struct Settings {
+    pub role: Role,
     pub bind: String,
     pub data_dir: PathBuf,
     pub database: Database,
+    pub store: StoreUrl,
     pub workers: usize,
     pub threads_per_job: usize,
     /// The most threads a job may ask for: the cores of this machine.
@@ -93,16 +112,19 @@ impl Settings {
         let workers = args.workers as usize;
         let threads_per_job = args
             .threads_per_job
-            .map_or_else(|| (cores / workers).max(1), |t| t as usize);
+            .map_or_else(|| (cores / workers.max(1)).max(1), |t| t as usize);
         let database = match args.database_url {
             Some(url) => Database::Url(url),
             None => Database::File(args.data_dir.join("jetsph.db")),
         };
         let lease = Duration::from_secs_f64(args.lease_seconds);
+        let store = StoreUrl::parse(args.store.as_deref())?;
         Ok(Self {
+            role: Role::Serve,
             bind: args.bind,
             data_dir: args.data_dir,
             database,
+            store,
             workers,
             threads_per_job,
             max_threads: cores.max(threads_per_job),
@@ -128,6 +150,7 @@ impl Settings {
             bind: "127.0.0.1:0".into(),
             data_dir,
             database_url: None,
+            store: None,
             workers: 1,
             threads_per_job: Some(1),
             max_body_bytes: 1_048_576,
@@ -140,6 +163,17 @@ impl Settings {
         };
         // The arguments above are all in range.
         Self::from_args(args).unwrap_or_else(|e| unreachable!("test settings are valid: {e}"))
+    }
+
+    /// The same settings for a `jetsph worker` node; it needs a worker.
+    pub fn for_worker_node(args: ServeArgs) -> Result<Self, String> {
+        if args.workers == 0 {
+            return Err("a worker node needs --workers 1 or more".into());
+        }
+        Ok(Self {
+            role: Role::Worker,
+            ..Self::from_args(args)?
+        })
     }
 
     /// `DATA_DIR/jobs`: one output folder per job.

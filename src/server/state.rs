@@ -2,6 +2,8 @@
 
 use std::sync::Arc;
 
+use super::metrics::Metrics;
+use super::objects::Objects;
 use super::runs::{CaseRunner, Runs, SolverRunner};
 use super::settings::Settings;
 use super::store::Store;
@@ -20,13 +22,18 @@ struct Shared {
 
 impl AppState {
     /// State that runs jobs with the real solver.
-    pub fn new(store: Store, settings: Settings) -> Self {
-        Self::with_runner(store, settings, Arc::new(SolverRunner))
+    pub fn new(store: Store, objects: Objects, settings: Settings) -> Self {
+        Self::with_runner(store, objects, settings, Arc::new(SolverRunner))
     }
 
     /// State with another way to run a case (tests drive fakes through it).
-    pub fn with_runner(store: Store, settings: Settings, runner: Arc<dyn CaseRunner>) -> Self {
-        let runs = Runs::new(store.clone(), settings.clone(), runner);
+    pub fn with_runner(
+        store: Store,
+        objects: Objects,
+        settings: Settings,
+        runner: Arc<dyn CaseRunner>,
+    ) -> Self {
+        let runs = Runs::new(store.clone(), objects, settings.clone(), runner);
         Self {
             inner: Arc::new(Shared {
                 store,
@@ -42,6 +49,16 @@ impl AppState {
 
     pub fn settings(&self) -> &Settings {
         &self.inner.settings
+    }
+
+    /// The runs' files.
+    pub fn objects(&self) -> &Objects {
+        self.inner.runs.objects()
+    }
+
+    /// This node's counters.
+    pub fn metrics(&self) -> &Metrics {
+        self.inner.runs.metrics()
     }
 
     /// The workers, the running jobs and their live progress.

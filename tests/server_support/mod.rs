@@ -12,6 +12,54 @@ use futures_util::StreamExt;
 use serde_json::Value;
 use tokio_tungstenite::tungstenite::Message;
 
+pub mod postgres;
+pub mod s3;
+
+/// The database a test's servers share.
+#[derive(Clone, Debug)]
+pub enum Db {
+    /// The default: the SQLite file in the server's data directory.
+    Sqlite,
+    /// A fresh database on the test PostgreSQL (see [`postgres`]).
+    Postgres(String),
+}
+
+impl Db {
+    pub fn postgres() -> Db {
+        Db::Postgres(postgres::fresh_database_blocking())
+    }
+
+    /// The `--database-url` flag, if any.
+    pub fn flags(&self) -> Vec<String> {
+        match self {
+            Db::Sqlite => Vec::new(),
+            Db::Postgres(url) => vec!["--database-url".into(), url.clone()],
+        }
+    }
+}
+
+/// `mod name { sqlite, postgres }` for each `async fn name(db: Db)`: the same integration test
+/// against SQLite and against PostgreSQL.
+#[macro_export]
+macro_rules! on_both_databases {
+    ($($name:ident),* $(,)?) => {$(
+        mod $name {
+            #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+            async fn sqlite() {
+                super::$name($crate::server_support::Db::Sqlite).await;
+            }
+
+            #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+            async fn postgres() {
+                let db = tokio::task::spawn_blocking($crate::server_support::Db::postgres)
+                    .await
+                    .expect("a PostgreSQL database");
+                super::$name(db).await;
+            }
+        }
+    )*};
+}
+
 /// The smoke case: a few seconds of real solver work on one thread.
 pub fn smoke_case() -> Value {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/cases/smoke-jet-2d.json");
@@ -55,7 +103,34 @@ impl Server {
     /// Starts the server on `data_dir` with one worker and one thread per job (the CI machine
     /// has two cores) and a 2-second lease, unless `extra` names those flags itself.
     pub fn start(data_dir: &Path, extra: &[&str]) -> Server {
-        let log = data_dir.join(format!("server-{}.log", std::process::id()));
+        Self::start_with(&Db::Sqlite, data_dir, extra)
+    }
+
+    /// [`Server::start`] on the database `db`.
+    pub fn start_with(db: &Db, data_dir: &Path, extra: &[&str]) -> Server {
+        let flags = db.flags();
+        let mut args: Vec<&str> = flags.iter().map(String::as_str).collect();
+        args.extend_from_slice(extra);
+        Self::start_role("serve", data_dir, &args)
+    }
+
+    /// `jetsph ROLE` (`serve` or `worker`) with the flags `extra`.
+    pub fn start_role(role: &str, data_dir: &Path, extra: &[&str]) -> Server {
+        Self::start_role_env(role, data_dir, extra, &[])
+    }
+
+    /// [`Server::start_role`] with environment variables set for the process.
+    pub fn start_role_env(
+        role: &str,
+        data_dir: &Path,
+        extra: &[&str],
+        env: &[(String, String)],
+    ) -> Server {
+        let log = data_dir.join(format!(
+            "{role}-{}-{}.log",
+            std::process::id(),
+            uuid::Uuid::new_v4().simple()
+        ));
         std::fs::create_dir_all(data_dir).expect("the data dir can be created");
         let log_file = std::fs::OpenOptions::new()
             .create(true)
@@ -64,7 +139,7 @@ impl Server {
             .expect("the server log can be created");
         let mut command = Command::new(env!("CARGO_BIN_EXE_jetsph"));
         command
-            .arg("serve")
+            .arg(role)
             .args(["--bind", "127.0.0.1:0"])
             .arg("--data-dir")
             .arg(data_dir)
@@ -79,6 +154,9 @@ impl Server {
             }
         }
         command.env("JETSPH_LOG", "info,tower_http=warn");
+        for (key, value) in env {
+            command.env(key, value);
+        }
         let mut child = command.spawn().expect("the jetsph binary starts");
         let stdout = child.stdout.take().expect("stdout is piped");
         let (tx, rx) = mpsc::channel();
@@ -115,6 +193,36 @@ impl Server {
 
     pub fn pid(&self) -> u32 {
         self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// Sends SIGTERM and returns at once.
+    pub fn send_term(&self) {
+        let pid = self.pid().to_string();
+        let sent = Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        assert!(sent, "kill -TERM {pid} failed");
+    }
+
+    /// Waits for the process to exit (after [`Server::send_term`]); whether it exited 0.
+    pub fn wait_exit(&mut self, within: Duration) -> bool {
+        let Some(mut child) = self.child.take() else {
+            return false;
+        };
+        let deadline = Instant::now() + within;
+        loop {
+            if let Ok(Some(status)) = child.try_wait() {
+                return status.success();
+            }
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
     }
 
     /// kill -9: no shutdown code runs.

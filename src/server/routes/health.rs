@@ -6,6 +6,7 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde_json::json;
 
+use crate::server::settings::Role;
 use crate::server::state::AppState;
 
 /// 200 `{"status": "ok", ...}` with the queue's size, or 503 when the database does not
@@ -17,7 +18,14 @@ pub async fn healthz(State(state): State<AppState>) -> Response {
             "version": env!("CARGO_PKG_VERSION"),
             "queued": queued,
             "running": running,
+            "role": match state.settings().role {
+                Role::Serve => "serve",
+                Role::Worker => "worker",
+            },
+            "node": state.runs().owner(),
+            "database": state.store().backend_name(),
             "workers": state.settings().workers,
+            "running_here": state.runs().running_here(),
             "threads_per_job": state.settings().threads_per_job,
         }))
         .into_response(),

@@ -7,6 +7,7 @@ pub mod extract;
 pub mod health;
 pub mod http;
 pub mod jobs;
+pub mod observe;
 pub mod outputs;
 pub mod pictures;
 pub mod progress;
@@ -57,6 +58,7 @@ impl Route {
 pub fn routes() -> Vec<Route> {
     vec![
         route(Method::GET, "/healthz", health::healthz),
+        route(Method::GET, "/metrics", observe::prometheus),
         route(Method::POST, "/v1/cases/validate", cases::validate),
         route(Method::POST, "/v1/cases", cases::create),
         route(Method::GET, "/v1/cases", cases::list),

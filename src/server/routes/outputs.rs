@@ -8,7 +8,6 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
 use serde_json::{json, Map, Value};
-use tokio_util::io::ReaderStream;
 
 use super::extract::{ApiPath, ApiQuery};
 use super::http::{csv_field, csv_response};
@@ -174,12 +173,10 @@ pub async fn frame_file(
         }
     };
     let opened = outputs::open_frame(&state, &id, index, format).await?;
-    let mut response = Body::from_stream(ReaderStream::new(opened.file)).into_response();
+    let mut response = Body::from_stream(opened.stream).into_response();
     let headers = response.headers_mut();
     headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
-    if let Some(length) = opened.length {
-        headers.insert(header::CONTENT_LENGTH, HeaderValue::from(length));
-    }
+    headers.insert(header::CONTENT_LENGTH, HeaderValue::from(opened.length));
     if let Ok(disposition) =
         HeaderValue::from_str(&format!("attachment; filename=\"{}\"", opened.file_name))
     {

@@ -84,6 +84,15 @@ impl RunRegistry {
         }
     }
 
+    /// The jobs running in this process now.
+    pub fn running(&self) -> Vec<String> {
+        self.lock().keys().cloned().collect()
+    }
+
+    pub fn contains(&self, job_id: &str) -> bool {
+        self.lock().contains_key(job_id)
+    }
+
     pub(super) fn stop_all(&self, reason: StopReason) {
         let controls: Vec<_> = self.lock().values().cloned().collect();
         for control in controls {

@@ -9,7 +9,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tokio::sync::watch;
 
 use crate::server::store::{self, JobRow, JobStatus, Sample, Store};
@@ -17,7 +17,7 @@ use crate::server::store::{self, JobRow, JobStatus, Sample, Store};
 /// What a WebSocket message says: `state` (a snapshot, sent first and while nothing else
 /// changes), `progress` (a running job's report) or `final` (the job has finished; the socket
 /// closes after it).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EventKind {
     State,
@@ -25,8 +25,8 @@ pub enum EventKind {
     Final,
 }
 
-/// One progress message, as JSON on the WebSocket.
-#[derive(Clone, Debug, Serialize)]
+/// One progress message, as JSON on the WebSocket (and between nodes, through the store).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ProgressEvent {
     #[serde(rename = "type")]
     pub kind: EventKind,

@@ -8,6 +8,7 @@
 
 mod control;
 pub mod hub;
+mod listen;
 mod recorder;
 mod runner;
 mod worker;
@@ -17,6 +18,8 @@ use std::sync::Arc;
 use tokio::sync::{watch, Notify};
 use tokio::task::JoinHandle;
 
+use crate::server::metrics::Metrics;
+use crate::server::objects::Objects;
 use crate::server::settings::Settings;
 use crate::server::store::{self, Store};
 
@@ -32,6 +35,8 @@ pub struct Runs {
 
 struct Inner {
     store: Store,
+    objects: Objects,
+    metrics: Metrics,
     settings: Settings,
     hub: Hub,
     registry: RunRegistry,
@@ -48,11 +53,18 @@ struct Inner {
 }
 
 impl Runs {
-    pub fn new(store: Store, settings: Settings, runner: Arc<dyn CaseRunner>) -> Self {
+    pub fn new(
+        store: Store,
+        objects: Objects,
+        settings: Settings,
+        runner: Arc<dyn CaseRunner>,
+    ) -> Self {
         let (shutdown, _) = watch::channel(false);
         Self {
             inner: Arc::new(Inner {
                 store,
+                objects,
+                metrics: Metrics::default(),
                 settings,
                 hub: Hub::default(),
                 registry: RunRegistry::default(),
@@ -70,6 +82,16 @@ impl Runs {
 
     pub fn settings(&self) -> &Settings {
         &self.inner.settings
+    }
+
+    /// Where the runs' files go.
+    pub fn objects(&self) -> &Objects {
+        &self.inner.objects
+    }
+
+    /// This node's counters.
+    pub fn metrics(&self) -> &Metrics {
+        &self.inner.metrics
     }
 
     /// The live progress of the jobs running here.
@@ -90,9 +112,33 @@ impl Runs {
         &self.inner.owner
     }
 
-    /// Starts the configured number of workers and the lease reaper.
+    /// Starts the configured number of workers, the lease reaper and (on PostgreSQL) the
+    /// listener that hears other nodes.
     pub fn spawn_workers(&self) -> Vec<JoinHandle<()>> {
-        worker::spawn(self)
+        let mut handles = worker::spawn(self);
+        handles.push(tokio::spawn(listen::listen_loop(self.clone())));
+        handles
+    }
+
+    /// Sends a job's event to watchers on other nodes (PostgreSQL); they see it as if the job
+    /// ran on theirs. A failure only costs them an event: they poll the row as well.
+    pub async fn broadcast(&self, event: &ProgressEvent) {
+        let Ok(text) = serde_json::to_string(event) else {
+            return;
+        };
+        if let Err(e) = self.store().broadcast_progress(&text).await {
+            tracing::debug!(job = %event.job_id, error = %e, "cannot broadcast a progress event");
+        }
+    }
+
+    /// How many jobs run in this process now.
+    pub fn running_here(&self) -> usize {
+        self.registry().running().len()
+    }
+
+    /// Whether the job runs in this process.
+    pub fn runs_here(&self, job_id: &str) -> bool {
+        self.registry().contains(job_id)
     }
 
     /// Wakes an idle worker: a job was queued.
@@ -129,12 +175,18 @@ impl Runs {
         self.inner.shutdown.subscribe()
     }
 
-    /// Settles the jobs whose lease expired (see [`Store::recover_expired`]), tells their
-    /// watchers, and wakes a worker for those requeued. Returns how many it settled.
+    /// Settles the jobs whose lease expired (see [`Store::recover_expired`]), except those
+    /// running here, tells their watchers, and wakes a worker for those requeued. Returns how
+    /// many it settled.
     pub async fn recover_expired(&self, now: i64) -> Result<usize, store::Error> {
         let store = self.store();
+        let live = self.registry().running();
         let settled = store
-            .recover_expired(self.settings().max_attempts, now)
+            .recover_expired(
+                self.settings().max_attempts,
+                Some((self.owner(), &live)),
+                now,
+            )
             .await?;
         for job in &settled {
             tracing::warn!(job = %job.id, status = job.status.as_str(), "settled a job whose server stopped");
@@ -145,6 +197,7 @@ impl Runs {
                 } else {
                     EventKind::State
                 };
+                self.broadcast(&event).await;
                 self.hub().publish(&job.id, event);
             }
         }

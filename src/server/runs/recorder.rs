@@ -15,7 +15,7 @@ use tokio::sync::{mpsc, watch};
 use super::control::{RunControl, StopReason};
 use super::hub::{EventKind, EventSlot, ProgressEvent};
 use super::Runs;
-use crate::server::store::{JobStatus, ProgressUpdate, ProgressWrite, Sample};
+use crate::server::store::{Attempt, JobStatus, ProgressUpdate, ProgressWrite, Sample};
 use crate::server::time::now_ms;
 
 /// Events from a run's observer to its recorder.
@@ -96,13 +96,21 @@ impl Observer for JobObserver {
     }
 }
 
+/// The run a recorder writes for: its attempt, its controls and its live channel.
+pub(super) struct Recording {
+    pub job_id: String,
+    pub attempt: i64,
+    pub control: Arc<RunControl>,
+    pub watchers: Arc<watch::Sender<EventSlot>>,
+}
+
 /// Drains a run's events into the database every `progress_write_interval` (each write also
-/// renews the lease), until the run ends and its observer is dropped; then writes the rest.
+/// renews the lease and sends the latest event to other nodes), until the run ends and its
+/// observer is dropped; then writes the rest.
 pub(super) async fn record(
     runs: Runs,
-    job_id: String,
+    run: Recording,
     mut events: mpsc::UnboundedReceiver<RunEvent>,
-    control: Arc<RunControl>,
 ) {
     let mut ticks = tokio::time::interval(runs.settings().progress_write_interval);
     ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -114,14 +122,14 @@ pub(super) async fn record(
                 None => break,
             },
             _ = ticks.tick() => {
-                pending.flush(&runs, &job_id, &control).await;
+                pending.flush(&runs, &run).await;
             }
         }
     }
     // The run is over: write what is left; retry a failed write a few times, since these are
     // the last samples of the run.
     for attempt in 0..5 {
-        if pending.flush(&runs, &job_id, &control).await {
+        if pending.flush(&runs, &run).await {
             break;
         }
         tokio::time::sleep(Duration::from_millis(200 * (attempt + 1))).await;
@@ -133,6 +141,8 @@ struct Pending {
     latest: Option<ProgressUpdate>,
     samples: Vec<(i64, Sample)>,
     frames: Vec<FrameRecord>,
+    /// How many of `frames` are in the object store already (a failed write retries the rest).
+    uploaded: usize,
     next_sample: i64,
 }
 
@@ -148,28 +158,50 @@ impl Pending {
         }
     }
 
-    /// One write; true when it succeeded (or there is nothing this server may write).
-    async fn flush(&mut self, runs: &Runs, job_id: &str, control: &RunControl) -> bool {
+    /// One write; true when it succeeded (or there is nothing this attempt may write).
+    async fn flush(&mut self, runs: &Runs, run: &Recording) -> bool {
+        let job_id = run.job_id.as_str();
+        let control = &run.control;
+        // A frame's files reach the store before the database lists the frame.
+        for frame in &self.frames[self.uploaded..] {
+            for file in [&frame.vtu, &frame.csv].into_iter().flatten() {
+                if let Err(e) = runs.objects().upload(job_id, file).await {
+                    tracing::warn!(job = %job_id, error = %e, "cannot upload a frame");
+                    return false;
+                }
+            }
+            self.uploaded += 1;
+        }
+        // The newest event goes to other nodes' watchers, only when there is news.
+        let broadcast = match &self.latest {
+            Some(_) => run
+                .watchers
+                .borrow()
+                .as_ref()
+                .and_then(|event| serde_json::to_string(&**event).ok()),
+            None => None,
+        };
         let write = ProgressWrite {
             update: self.latest.as_ref(),
             samples: &self.samples,
             frames: &self.frames,
+            broadcast: broadcast.as_deref(),
+        };
+        let attempt = Attempt {
+            job_id,
+            owner: runs.owner(),
+            attempt: run.attempt,
         };
         match runs
             .store()
-            .write_progress(
-                job_id,
-                runs.owner(),
-                &write,
-                runs.settings().lease,
-                now_ms(),
-            )
+            .write_progress(attempt, &write, runs.settings().lease, now_ms())
             .await
         {
             Ok(Some(status)) => {
                 self.latest = None;
                 self.samples.clear();
                 self.frames.clear();
+                self.uploaded = 0;
                 if status == JobStatus::Cancelling {
                     // A cancel that reached the database but not this process's registry (it
                     // came in while the job was being claimed, or through another process).

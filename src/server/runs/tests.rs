@@ -88,7 +88,9 @@ async fn runs_with(runner: ScriptedRunner, dir: &std::path::Path) -> Runs {
     let store = Store::open(&settings.database)
         .await
         .expect("the database opens");
-    Runs::new(store, settings, Arc::new(runner))
+    let objects = crate::server::objects::Objects::open(&settings.store, &settings.data_dir)
+        .expect("the local store opens");
+    Runs::new(store, objects, settings, Arc::new(runner))
 }
 
 async fn enqueue(state: &Runs, name: &str, priority: i64) -> String {

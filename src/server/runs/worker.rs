@@ -13,12 +13,13 @@ use tokio::task::JoinHandle;
 
 use super::control::{RunControl, StopReason};
 use super::hub::{EventSlot, ProgressEvent};
-use super::recorder::{record, JobObserver};
+use super::recorder::{record, JobObserver, Recording};
 use super::Runs;
-use crate::server::store::{ClaimedJob, Finish, JobStatus};
+use crate::server::store::{Attempt, ClaimedJob, Finish, HandBack, JobStatus};
 use crate::server::time::now_ms;
 
-/// Starts the configured number of workers and the lease reaper.
+/// Starts the configured number of workers (none on an API-only node) and the lease reaper,
+/// which every node runs so that a cluster whose worker nodes all died still recovers.
 pub(super) fn spawn(runs: &Runs) -> Vec<JoinHandle<()>> {
     let mut handles: Vec<_> = (0..runs.settings().workers)
         .map(|index| tokio::spawn(worker_loop(runs.clone(), index)))
@@ -31,10 +32,14 @@ async fn worker_loop(runs: Runs, index: usize) {
     let mut shutdown = runs.shutdown_signal();
     tracing::debug!(worker = index, "worker started");
     while !runs.is_shutting_down() {
+        let asked = std::time::Instant::now();
         let claimed = runs
             .store()
             .claim_next(runs.owner(), runs.settings().lease, now_ms())
             .await;
+        if let Ok(found) = &claimed {
+            runs.metrics().claim(asked.elapsed(), found.is_some());
+        }
         match claimed {
             Ok(Some(job)) => run_job(&runs, job).await,
             Ok(None) => {
@@ -86,21 +91,31 @@ async fn run_job(runs: &Runs, job: ClaimedJob) {
         None,
     ))));
     tracing::info!(job = %job_id, attempt, name = %job.row.name, "job started");
+    let started = std::time::Instant::now();
 
     let outcome = execute(runs, &job, control.clone(), watchers.clone()).await;
 
     let now = now_ms();
+    let this_attempt = Attempt {
+        job_id: &job_id,
+        owner: runs.owner(),
+        attempt,
+    };
     let written = match control.reason() {
         Some(StopReason::LeaseLost) => Ok(false),
         Some(StopReason::Shutdown) => {
-            runs.store()
-                .requeue(
-                    &job_id,
-                    runs.owner(),
+            let handed = runs
+                .store()
+                .hand_back(
+                    this_attempt,
                     "the server shut down; queued to run again",
                     now,
                 )
-                .await
+                .await;
+            if let Ok(outcome) = &handed {
+                tracing::info!(job = %job_id, ?outcome, "job handed back at shutdown");
+            }
+            handed.map(|outcome| outcome != HandBack::NotOwned)
         }
         _ => {
             let (status, error, message) = match &outcome {
@@ -134,7 +149,13 @@ async fn run_job(runs: &Runs, job: ClaimedJob) {
                 message: &message,
             };
             tracing::info!(job = %job_id, status = status.as_str(), "job finished");
-            runs.store().finish(&job_id, runs.owner(), &end, now).await
+            runs.metrics().job_finished(
+                status.as_str(),
+                started.elapsed(),
+                summary.map_or(0, |s| s.fluid_particle_updates),
+                summary.map_or(0.0, |s| s.wall_seconds),
+            );
+            runs.store().finish(this_attempt, &end, now).await
         }
     };
     match written {
@@ -159,12 +180,9 @@ async fn run_job(runs: &Runs, job: ClaimedJob) {
                 .flatten()
                 .map(|d| d.gauge_columns)
                 .unwrap_or_default();
-            watchers.send_replace(Some(Arc::new(ProgressEvent::from_row(
-                &row,
-                &columns,
-                last.as_ref(),
-                None,
-            ))));
+            let event = ProgressEvent::from_row(&row, &columns, last.as_ref(), None);
+            runs.broadcast(&event).await;
+            watchers.send_replace(Some(Arc::new(event)));
         }
         Ok(None) => {}
         Err(e) => tracing::warn!(job = %job_id, error = %e, "cannot read the finished job"),
@@ -189,12 +207,11 @@ async fn execute(
 ) -> RunOutcome {
     let settings = runs.settings();
     let job_id = job.row.id.clone();
-    let out_dir = settings.job_dir(&job_id);
-    // Files of an earlier attempt go: a rerun starts from the start.
-    match tokio::fs::remove_dir_all(&out_dir).await {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return RunOutcome::Error(format!("cannot clear the job's output folder: {e}")),
+    let out_dir = runs.objects().run_dir(&job_id);
+    // Files of an earlier attempt go, in the store and on this node: a rerun starts from the
+    // start.
+    if let Err(e) = runs.objects().delete_job(&job_id).await {
+        return RunOutcome::Error(format!("cannot clear the job's earlier files: {e}"));
     }
     if let Err(e) = tokio::fs::create_dir_all(&out_dir).await {
         return RunOutcome::Error(format!("cannot create the job's output folder: {e}"));
@@ -217,12 +234,13 @@ async fn execute(
         progress_interval: settings.progress_interval,
     };
     let (events, events_rx) = mpsc::unbounded_channel();
-    let recorder = tokio::spawn(record(
-        runs.clone(),
-        job_id.clone(),
-        events_rx,
-        control.clone(),
-    ));
+    let recording = Recording {
+        job_id: job_id.clone(),
+        attempt: job.row.attempts,
+        control: control.clone(),
+        watchers: watchers.clone(),
+    };
+    let recorder = tokio::spawn(record(runs.clone(), recording, events_rx));
     let mut observer = JobObserver {
         job_id: job_id.clone(),
         attempt: job.row.attempts,
@@ -241,6 +259,10 @@ async fn execute(
     .await;
     if let Err(e) = recorder.await {
         tracing::error!(job = %job_id, error = %e, "the progress recorder failed");
+    }
+    // The summary and the series go to the store beside the frames.
+    if let Err(e) = runs.objects().finish_run(&job_id).await {
+        return RunOutcome::Error(format!("cannot store the run's files: {e}"));
     }
     match result {
         Ok(Ok(summary)) => RunOutcome::Summary(summary),

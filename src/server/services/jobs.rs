@@ -85,9 +85,8 @@ pub async fn delete_job(state: &AppState, id: &str) -> Result<(), ApiError> {
     if !state.store().delete_finished_job(id).await? {
         return Err(ApiError::not_found(format!("no job {id}")));
     }
-    match tokio::fs::remove_dir_all(state.settings().job_dir(id)).await {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+    match state.objects().delete_job(id).await {
+        Ok(objects) => tracing::debug!(job = %id, objects, "deleted the job's files"),
         Err(e) => tracing::warn!(job = %id, error = %e, "cannot remove the deleted job's files"),
     }
     tracing::info!(job = %id, "job deleted");

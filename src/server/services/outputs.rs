@@ -1,7 +1,8 @@
-//! What a job's run wrote: its gauge series and summary metrics (in the store) and its frame
-//! files (in the job's folder).
+//! What a job's run wrote: its gauge series and summary metrics (in the database) and its frame
+//! files (in the object store, whichever node wrote them).
 
-use std::path::{Component, Path, PathBuf};
+use bytes::Bytes;
+use futures_util::stream::BoxStream;
 
 use crate::server::error::ApiError;
 use crate::server::services::jobs::{find_job, job_documents};
@@ -54,29 +55,15 @@ impl FrameFormat {
     }
 }
 
-/// Resolves a frame path the solver reported (relative to the job's folder) and refuses one
-/// that would leave the folder.
-pub fn frame_file_path(job_dir: &Path, relative: &str) -> Option<PathBuf> {
-    let relative = Path::new(relative);
-    if relative
-        .components()
-        .all(|c| matches!(c, Component::Normal(_)))
-    {
-        Some(job_dir.join(relative))
-    } else {
-        None
-    }
-}
-
-/// The frame's row and the path of its file in `format`; 404 when the job has no such frame
-/// or did not write it in that format.
+/// The frame's row and its file's path (relative to the job's folder) in `format`; 404 when
+/// the job has no such frame or did not write it in that format.
 pub async fn frame_path(
     state: &AppState,
     id: &str,
     index: i64,
     format: FrameFormat,
     why: &str,
-) -> Result<(FrameRow, PathBuf), ApiError> {
+) -> Result<(FrameRow, String), ApiError> {
     let frame = state
         .store()
         .frame(id, index)
@@ -92,17 +79,23 @@ pub async fn frame_path(
             format.as_str()
         ))
     })?;
-    let path = frame_file_path(&state.settings().job_dir(id), &relative).ok_or_else(|| {
-        ApiError::internal(format!("frame path {relative:?} leaves the job folder"))
-    })?;
-    Ok((frame, path))
+    if state.objects().key(id, &relative).is_none() {
+        return Err(ApiError::internal(format!(
+            "frame path {relative:?} leaves the job folder"
+        )));
+    }
+    Ok((frame, relative))
 }
 
-/// A frame file, open for streaming.
+/// A frame file, open for streaming from the object store.
 pub struct FrameFile {
-    pub file: tokio::fs::File,
-    pub length: Option<u64>,
+    pub stream: BoxStream<'static, Result<Bytes, String>>,
+    pub length: u64,
     pub file_name: String,
+}
+
+fn gone(id: &str, index: i64) -> ApiError {
+    ApiError::not_found(format!("the file of frame {index} of job {id} is gone"))
 }
 
 pub async fn open_frame(
@@ -112,46 +105,37 @@ pub async fn open_frame(
     format: FrameFormat,
 ) -> Result<FrameFile, ApiError> {
     find_job(state, id).await?;
-    let (_, path) = frame_path(state, id, index, format, "").await?;
-    let file = match tokio::fs::File::open(&path).await {
-        Ok(file) => file,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return Err(ApiError::not_found(format!(
-                "the file of frame {index} of job {id} is gone"
-            )))
-        }
-        Err(e) => {
-            return Err(ApiError::internal(format!(
-                "cannot open {}: {e}",
-                path.display()
-            )))
-        }
-    };
-    let length = file.metadata().await.map(|m| m.len()).ok();
-    let file_name = path
-        .file_name()
-        .and_then(|n| n.to_str())
+    let (_, relative) = frame_path(state, id, index, format, "").await?;
+    let object = state
+        .objects()
+        .get(id, &relative)
+        .await
+        .map_err(ApiError::internal)?
+        .ok_or_else(|| gone(id, index))?;
+    let file_name = relative
+        .rsplit('/')
+        .next()
+        .filter(|n| !n.is_empty())
         .unwrap_or("frame")
         .to_string();
     Ok(FrameFile {
-        file,
-        length,
+        stream: object.stream,
+        length: object.size,
         file_name,
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn frame_paths_stay_inside_the_job_folder() {
-        let dir = Path::new("/data/jobs/j");
-        assert_eq!(
-            frame_file_path(dir, "frames/frame_0001.vtu"),
-            Some(dir.join("frames/frame_0001.vtu"))
-        );
-        assert_eq!(frame_file_path(dir, "../k/frames/x.vtu"), None);
-        assert_eq!(frame_file_path(dir, "/etc/passwd"), None);
-    }
+/// A frame file's whole contents (pictures are drawn from them).
+pub async fn read_frame(
+    state: &AppState,
+    id: &str,
+    index: i64,
+    relative: &str,
+) -> Result<Bytes, ApiError> {
+    state
+        .objects()
+        .read(id, relative)
+        .await
+        .map_err(ApiError::internal)?
+        .ok_or_else(|| gone(id, index))
 }

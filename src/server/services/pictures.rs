@@ -4,7 +4,7 @@
 use crate::plots;
 use crate::server::error::{ApiError, Detail};
 use crate::server::services::jobs::{find_job, job_documents};
-use crate::server::services::outputs::{frame_path, FrameFormat};
+use crate::server::services::outputs::{frame_path, read_frame, FrameFormat};
 use crate::server::services::sweeps::{find_sweep, metric_names};
 use crate::server::state::AppState;
 use crate::server::store::SweepEntry;
@@ -24,7 +24,7 @@ pub async fn frame_png(
         .map_err(ApiError::internal)?;
     plots::check_view(&case, style.view)
         .map_err(|reason| ApiError::invalid_query("view", reason))?;
-    let (frame, path) = frame_path(
+    let (frame, relative) = frame_path(
         state,
         id,
         index,
@@ -36,23 +36,17 @@ pub async fn frame_png(
         "{}: frame {index}, t = {:.4} s, {} particles",
         row.name, frame.time, frame.particles
     );
-    // Reading a frame of 100,000 particles and drawing it is CPU work: off the async threads.
-    let drawn =
-        tokio::task::spawn_blocking(move || -> Result<Result<Vec<u8>, String>, std::io::Error> {
-            let text = std::fs::read_to_string(&path)?;
-            Ok(plots::Frame::from_csv(&text)
-                .and_then(|frame| plots::frame_png(&case, &frame, &title, &style)))
-        })
-        .await
-        .map_err(ApiError::internal)?;
-    match drawn {
-        Ok(Ok(png)) => Ok(png),
-        Ok(Err(reason)) => Err(ApiError::internal(reason)),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(ApiError::not_found(format!(
-            "the file of frame {index} of job {id} is gone"
-        ))),
-        Err(e) => Err(ApiError::internal(e)),
-    }
+    let bytes = read_frame(state, id, index, &relative).await?;
+    // Parsing a frame of 100,000 particles and drawing it is CPU work: off the async threads.
+    let drawn = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, String> {
+        let text =
+            std::str::from_utf8(&bytes).map_err(|e| format!("the frame is not UTF-8: {e}"))?;
+        plots::Frame::from_csv(text)
+            .and_then(|frame| plots::frame_png(&case, &frame, &title, &style))
+    })
+    .await
+    .map_err(ApiError::internal)?;
+    drawn.map_err(ApiError::internal)
 }
 
 /// A gauge's time series so far, with its unit on the axis; a vector gauge (`wall_force`)

@@ -1,6 +1,6 @@
 //! Saved case definitions.
 
-use super::{Backend, CaseRow, Error, Store};
+use super::{on_pool, CaseRow, Error, Store};
 
 /// A validated case to save.
 pub struct NewCase<'a> {
@@ -16,10 +16,9 @@ pub struct NewCase<'a> {
 impl Store {
     /// Saves a case; returns its `seq`.
     pub async fn insert_case(&self, case: &NewCase<'_>) -> Result<i64, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        sqlx::query_scalar(
+        on_pool!(self, pool => sqlx::query_scalar(
             "INSERT INTO cases (id, name, description, dimensions, case_json, estimated_particles, created_at) \
-             VALUES (?, ?, ?, ?, ?, ?, ?) RETURNING seq",
+             VALUES ($1, $2, $3, $4, $5, $6, $7) RETURNING seq",
         )
         .bind(case.id)
         .bind(case.name)
@@ -29,33 +28,35 @@ impl Store {
         .bind(case.estimated_particles)
         .bind(case.created_at)
         .fetch_one(pool)
-        .await
+        .await)
     }
 
     /// A saved case with its definition.
     pub async fn get_case(&self, id: &str) -> Result<Option<CaseRow>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let row = sqlx::query(
+        on_pool!(self, pool => sqlx::query(
             "SELECT seq, id, name, description, dimensions, estimated_particles, created_at, case_json \
-             FROM cases WHERE id = ?",
+             FROM cases WHERE id = $1",
         )
         .bind(id)
         .fetch_optional(pool)
-        .await?;
-        row.as_ref().map(|r| CaseRow::from_row(r, true)).transpose()
+        .await?
+        .as_ref()
+        .map(|r| CaseRow::from_row(r, true))
+        .transpose())
     }
 
     /// A page of saved cases, newest first, without their definitions.
     pub async fn list_cases(&self, before: Option<i64>, limit: i64) -> Result<Vec<CaseRow>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let rows = sqlx::query(
+        on_pool!(self, pool => sqlx::query(
             "SELECT seq, id, name, description, dimensions, estimated_particles, created_at \
-             FROM cases WHERE seq < ? ORDER BY seq DESC LIMIT ?",
+             FROM cases WHERE seq < $1 ORDER BY seq DESC LIMIT $2",
         )
         .bind(before.unwrap_or(i64::MAX))
         .bind(limit)
         .fetch_all(pool)
-        .await?;
-        rows.iter().map(|r| CaseRow::from_row(r, false)).collect()
+        .await?
+        .iter()
+        .map(|r| CaseRow::from_row(r, false))
+        .collect())
     }
 }

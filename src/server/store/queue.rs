@@ -1,29 +1,21 @@
 //! The queue's transitions that are not a worker's own writes: enqueue, claim, cancel, and the
-//! recovery of jobs whose server died. Each is one SQLite write transaction.
+//! recovery of jobs whose server died. Each is one write transaction (see [`super::tx`] for how
+//! each backend serialises them).
 //!
-//! Transactions that read before they write start with `BEGIN IMMEDIATE`, which takes the
-//! write lock up front: a deferred transaction that upgrades from read to write can fail with
-//! `SQLITE_BUSY` instead of waiting when another connection wrote in between.
-//!
-//! Ownership of a running job is its lease: `lease_owner` names the server process, and every
-//! write a worker makes about its job is conditional on still owning it (see [`super::attempts`]),
-//! so a worker that lost its lease (its server was presumed dead, the job was requeued) can never
-//! overwrite the newer attempt.
+//! A running job belongs to one attempt: `lease_owner` names the worker's process and
+//! `attempts` counts the claims, and every write a worker makes about its job is conditional
+//! on both (see [`super::attempts`]), so a worker whose lease was lost (its node was presumed
+//! dead, the job was requeued and claimed again, even by a sibling in the same process) can
+//! never overwrite the newer attempt.
 
 use std::time::Duration;
 
-use sqlx::{Row, Sqlite, SqlitePool, Transaction};
-
-use super::{encode_error, Backend, Error, JobRow, JobStatus, Store};
-
-pub(super) type Tx = Transaction<'static, Sqlite>;
+use super::rows::ReadRow;
+use super::tx::{Tx, QUEUED_CHANNEL};
+use super::{encode_error, on_tx, Error, JobRow, JobStatus, Store};
 
 pub(super) fn ms(duration: Duration) -> i64 {
     i64::try_from(duration.as_millis()).unwrap_or(i64::MAX)
-}
-
-pub(super) async fn begin_immediate(pool: &SqlitePool) -> Result<Tx, Error> {
-    pool.begin_with("BEGIN IMMEDIATE").await
 }
 
 pub(super) async fn add_event(
@@ -34,8 +26,8 @@ pub(super) async fn add_event(
     attempt: i64,
     message: Option<&str>,
 ) -> Result<(), Error> {
-    sqlx::query(
-        "INSERT INTO job_events (job_id, at, status, attempt, message) VALUES (?, ?, ?, ?, ?)",
+    on_tx!(tx, tx => sqlx::query(
+        "INSERT INTO job_events (job_id, at, status, attempt, message) VALUES ($1, $2, $3, $4, $5)",
     )
     .bind(job_id)
     .bind(at)
@@ -43,17 +35,16 @@ pub(super) async fn add_event(
     .bind(attempt)
     .bind(message)
     .execute(&mut **tx)
-    .await?;
+    .await
+    .map(|done| done.rows_affected()))?;
     Ok(())
 }
 
 /// Removes what an earlier attempt recorded, so that a rerun starts from a clean slate.
 pub(super) async fn clear_attempt_records(tx: &mut Tx, job_id: &str) -> Result<(), Error> {
     for table in ["gauge_samples", "frames", "metrics"] {
-        sqlx::query(&format!("DELETE FROM {table} WHERE job_id = ?"))
-            .bind(job_id)
-            .execute(&mut **tx)
-            .await?;
+        let sql = format!("DELETE FROM {table} WHERE job_id = $1");
+        on_tx!(tx, tx => sqlx::query(&sql).bind(job_id).execute(&mut **tx).await.map(|done| done.rows_affected()))?;
     }
     Ok(())
 }
@@ -86,8 +77,10 @@ pub enum InsertOutcome {
 
 /// Writes one queued job, its tags and its first event inside `tx`: the one place a job row
 /// is made, for single submissions and sweeps alike. With `queue_limit`, the row is written
-/// only while fewer jobs than that are queued (`Ok(None)` otherwise); a duplicate idempotency
-/// key is the database's unique-violation error, for the caller to answer.
+/// only while fewer jobs than that are queued (`Ok(None)` otherwise; the caller holds the
+/// queue lock, [`Tx::lock_queue`]); a duplicate idempotency key is the database's
+/// unique-violation error, for the caller to answer. Idle workers are woken when the
+/// transaction commits.
 pub(super) async fn insert_job_row(
     tx: &mut Tx,
     job: &NewJob<'_>,
@@ -98,12 +91,12 @@ pub(super) async fn insert_job_row(
     let tags_json = serde_json::to_string(job.tags).map_err(encode_error)?;
     let columns_json = serde_json::to_string(job.gauge_columns).map_err(encode_error)?;
     let limit = queue_limit.map_or(i64::MAX, i64::from);
-    let seq: Option<i64> = sqlx::query_scalar(
+    let seq: Option<i64> = on_tx!(tx, tx => sqlx::query_scalar(
         "INSERT INTO jobs (id, case_id, name, dimensions, estimated_particles, status, priority, \
              idempotency_key, request_digest, tags, threads, max_wall_seconds, case_json, \
              gauge_columns, end_time, created_at, updated_at) \
-         SELECT ?, ?, ?, ?, ?, 'queued', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ? \
-         WHERE (SELECT COUNT(*) FROM jobs WHERE status = 'queued') < ? \
+         SELECT $1, $2, $3, $4, $5, 'queued', $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $15 \
+         WHERE (SELECT COUNT(*) FROM jobs WHERE status = 'queued') < $16 \
          RETURNING seq",
     )
     .bind(job.id)
@@ -121,21 +114,24 @@ pub(super) async fn insert_job_row(
     .bind(&columns_json)
     .bind(job.end_time)
     .bind(now)
-    .bind(now)
     .bind(limit)
     .fetch_optional(&mut **tx)
-    .await?;
+    .await)?;
     let Some(seq) = seq else {
         return Ok(None);
     };
     for tag in job.tags {
-        sqlx::query("INSERT OR IGNORE INTO job_tags (tag, job_seq) VALUES (?, ?)")
-            .bind(tag)
-            .bind(seq)
-            .execute(&mut **tx)
-            .await?;
+        on_tx!(tx, tx => sqlx::query(
+            "INSERT INTO job_tags (tag, job_seq) VALUES ($1, $2) ON CONFLICT DO NOTHING",
+        )
+        .bind(tag)
+        .bind(seq)
+        .execute(&mut **tx)
+        .await
+        .map(|done| done.rows_affected()))?;
     }
     add_event(tx, job.id, now, JobStatus::Queued, 0, Some(message)).await?;
+    tx.notify(QUEUED_CHANNEL, job.id).await?;
     Ok(Some(seq))
 }
 
@@ -158,17 +154,21 @@ pub struct Settled {
     pub status: JobStatus,
 }
 
+fn parse_status(text: &str) -> Result<JobStatus, Error> {
+    JobStatus::parse(text).ok_or_else(|| sqlx::Error::Decode(format!("job status {text:?}").into()))
+}
+
 impl Store {
-    /// Enqueues a job unless the queue is full; the count and the insert are one statement,
-    /// so concurrent submissions cannot overfill it.
+    /// Enqueues a job unless the queue is full; the count and the insert are one statement
+    /// under the queue lock, so concurrent submissions (from any node) cannot overfill it.
     pub async fn insert_job(
         &self,
         job: &NewJob<'_>,
         max_queued: u32,
         now: i64,
     ) -> Result<InsertOutcome, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let mut tx = begin_immediate(pool).await?;
+        let mut tx = self.begin_write().await?;
+        tx.lock_queue().await?;
         let inserted = insert_job_row(&mut tx, job, Some(max_queued), now, "submitted").await;
         match inserted {
             Ok(Some(_)) => {}
@@ -185,41 +185,49 @@ impl Store {
         }
     }
 
-    /// Claims the oldest of the highest-priority queued jobs for `owner`, atomically: the
-    /// `UPDATE ... WHERE seq = (SELECT ... LIMIT 1) RETURNING` runs under SQLite's write lock,
-    /// so two workers (or two servers on one file) never claim the same job.
+    /// Claims the oldest of the highest-priority queued jobs for `owner`, atomically, and
+    /// starts its next attempt. On SQLite the `UPDATE ... WHERE seq = (SELECT ... LIMIT 1)
+    /// RETURNING` runs under the write lock; on PostgreSQL the inner `SELECT` takes the row
+    /// with `FOR UPDATE SKIP LOCKED`, so concurrent workers each take a different job without
+    /// waiting for one another. Either way no two workers ever claim the same attempt.
     pub async fn claim_next(
         &self,
         owner: &str,
         lease: Duration,
         now: i64,
     ) -> Result<Option<ClaimedJob>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let mut tx = begin_immediate(pool).await?;
-        let claimed = sqlx::query(
-            "UPDATE jobs SET status = 'running', attempts = attempts + 1, lease_owner = ?, \
-                 lease_expires_at = ?, heartbeat_at = ?, started_at = ?, finished_at = NULL, \
-                 updated_at = ?, progress = 0, step = 0, sim_time = 0, dt = NULL, particles = NULL, \
+        let mut tx = self.begin_write().await?;
+        let sql = format!(
+            "UPDATE jobs SET status = 'running', attempts = attempts + 1, lease_owner = $1, \
+                 lease_expires_at = $2, heartbeat_at = $3, started_at = $3, finished_at = NULL, \
+                 updated_at = $3, progress = 0, step = 0, sim_time = 0, dt = NULL, particles = NULL, \
                  eta_seconds = NULL, wall_seconds = NULL, error = NULL, summary_json = NULL \
              WHERE seq = (SELECT seq FROM jobs WHERE status = 'queued' \
-                          ORDER BY priority DESC, seq ASC LIMIT 1) \
+                          ORDER BY priority DESC, seq ASC LIMIT 1{}) \
              RETURNING id, attempts, case_json, gauge_columns",
-        )
-        .bind(owner)
-        .bind(now + ms(lease))
-        .bind(now)
-        .bind(now)
-        .bind(now)
-        .fetch_optional(&mut *tx)
-        .await?;
-        let Some(claimed) = claimed else {
+            tx.lock_clause(true)
+        );
+        fn read(row: &impl ReadRow) -> Result<(String, i64, String, String), Error> {
+            Ok((
+                row.text("id")?,
+                row.int("attempts")?,
+                row.text("case_json")?,
+                row.text("gauge_columns")?,
+            ))
+        }
+        let claimed = on_tx!(&mut tx, tx => sqlx::query(&sql)
+            .bind(owner)
+            .bind(now + ms(lease))
+            .bind(now)
+            .fetch_optional(&mut **tx)
+            .await?
+            .as_ref()
+            .map(read)
+            .transpose())?;
+        let Some((id, attempt, case_json, columns)) = claimed else {
             tx.rollback().await?;
             return Ok(None);
         };
-        let id: String = claimed.try_get("id")?;
-        let attempt: i64 = claimed.try_get("attempts")?;
-        let case_json: String = claimed.try_get("case_json")?;
-        let columns: String = claimed.try_get("gauge_columns")?;
         clear_attempt_records(&mut tx, &id).await?;
         let message = format!("attempt {attempt} started by {owner}");
         add_event(
@@ -249,38 +257,43 @@ impl Store {
         job_id: &str,
         now: i64,
     ) -> Result<Option<CancelOutcome>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let mut tx = begin_immediate(pool).await?;
-        let row = sqlx::query("SELECT status, attempts FROM jobs WHERE id = ?")
+        let mut tx = self.begin_write().await?;
+        let sql = format!(
+            "SELECT status, attempts FROM jobs WHERE id = $1{}",
+            tx.lock_clause(false)
+        );
+        fn read(row: &impl ReadRow) -> Result<(String, i64), Error> {
+            Ok((row.text("status")?, row.int("attempts")?))
+        }
+        let row = on_tx!(&mut tx, tx => sqlx::query(&sql)
             .bind(job_id)
-            .fetch_optional(&mut *tx)
-            .await?;
-        let Some(row) = row else {
+            .fetch_optional(&mut **tx)
+            .await?
+            .as_ref()
+            .map(read)
+            .transpose())?;
+        let Some((status, attempt)) = row else {
             tx.rollback().await?;
             return Ok(None);
         };
-        let status: String = row.try_get("status")?;
-        let attempt: i64 = row.try_get("attempts")?;
-        let before = JobStatus::parse(&status)
-            .ok_or_else(|| sqlx::Error::Decode(format!("job status {status:?}").into()))?;
+        let before = parse_status(&status)?;
         let after = match before {
             JobStatus::Queued => JobStatus::Cancelled,
             JobStatus::Running => JobStatus::Cancelling,
             other => other,
         };
         if after != before {
-            sqlx::query(
-                "UPDATE jobs SET status = ?, updated_at = ?, \
-                     finished_at = CASE WHEN ? = 'cancelled' THEN ? ELSE finished_at END \
-                 WHERE id = ?",
+            on_tx!(&mut tx, tx => sqlx::query(
+                "UPDATE jobs SET status = $1, updated_at = $2, \
+                     finished_at = CASE WHEN $1 = 'cancelled' THEN $2 ELSE finished_at END \
+                 WHERE id = $3",
             )
             .bind(after.as_str())
             .bind(now)
-            .bind(after.as_str())
-            .bind(now)
             .bind(job_id)
-            .execute(&mut *tx)
-            .await?;
+            .execute(&mut **tx)
+            .await
+            .map(|done| done.rows_affected()))?;
             add_event(
                 &mut tx,
                 job_id,
@@ -295,31 +308,50 @@ impl Store {
         Ok(Some(CancelOutcome { before, after }))
     }
 
-    /// Finds jobs whose lease expired without a heartbeat (their server died) and settles
-    /// them: a `running` job goes back to the queue to run again from the start, unless it has
-    /// been started `max_attempts` times already (then it fails: it may be what kills the
-    /// server); a `cancelling` job ends `cancelled`, since its owner asked for that. Returns
-    /// the jobs it settled, for the caller to tell their watchers.
+    /// Finds jobs whose lease expired without a heartbeat (their node died) and settles them:
+    /// a `running` job goes back to the queue to run again from the start, unless it has been
+    /// started `max_attempts` times already (then it fails: it may be what kills the node); a
+    /// `cancelling` job ends `cancelled`, since its owner asked for that.
+    ///
+    /// `own` names this process's lease owner and `live` the jobs it is running now: those are
+    /// never settled, however late their heartbeat (a process that runs a job knows it is not
+    /// dead). Returns the jobs it settled, for the caller to tell their watchers.
     pub async fn recover_expired(
         &self,
         max_attempts: u32,
+        own: Option<(&str, &[String])>,
         now: i64,
     ) -> Result<Vec<Settled>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
         let max_attempts = i64::from(max_attempts);
-        let mut tx = begin_immediate(pool).await?;
-        let expired = sqlx::query(
-            "SELECT id, status, attempts FROM jobs \
-             WHERE status IN ('running', 'cancelling') AND COALESCE(lease_expires_at, 0) < ?",
-        )
-        .bind(now)
-        .fetch_all(&mut *tx)
-        .await?;
+        let mut tx = self.begin_write().await?;
+        let sql = format!(
+            "SELECT id, status, attempts, lease_owner FROM jobs \
+             WHERE status IN ('running', 'cancelling') AND COALESCE(lease_expires_at, 0) < $1{}",
+            tx.lock_clause(true)
+        );
+        fn read(row: &impl ReadRow) -> Result<(String, String, i64, Option<String>), Error> {
+            Ok((
+                row.text("id")?,
+                row.text("status")?,
+                row.int("attempts")?,
+                row.opt_text("lease_owner")?,
+            ))
+        }
+        let expired = on_tx!(&mut tx, tx => sqlx::query(&sql)
+            .bind(now)
+            .fetch_all(&mut **tx)
+            .await?
+            .iter()
+            .map(read)
+            .collect::<Result<Vec<_>, Error>>())?;
         let mut settled = Vec::with_capacity(expired.len());
-        for row in &expired {
-            let id: String = row.try_get("id")?;
-            let status: String = row.try_get("status")?;
-            let attempts: i64 = row.try_get("attempts")?;
+        for (id, status, attempts, owner) in expired {
+            let runs_here = own.is_some_and(|(me, live)| {
+                owner.as_deref() == Some(me) && live.iter().any(|j| *j == id)
+            });
+            if runs_here {
+                continue;
+            }
             let (next, message, error) = if status == "cancelling" {
                 (
                     JobStatus::Cancelled,
@@ -339,22 +371,23 @@ impl Store {
                     None,
                 )
             };
-            sqlx::query(
-                "UPDATE jobs SET status = ?, error = ?, lease_owner = NULL, lease_expires_at = NULL, \
-                     updated_at = ?, eta_seconds = NULL, \
-                     finished_at = CASE WHEN ? = 'queued' THEN NULL ELSE ? END \
-                 WHERE id = ?",
+            on_tx!(&mut tx, tx => sqlx::query(
+                "UPDATE jobs SET status = $1, error = $2, lease_owner = NULL, lease_expires_at = NULL, \
+                     updated_at = $3, eta_seconds = NULL, \
+                     finished_at = CASE WHEN $1 = 'queued' THEN NULL ELSE $3 END \
+                 WHERE id = $4 AND attempts = $5",
             )
             .bind(next.as_str())
             .bind(error.as_deref())
             .bind(now)
-            .bind(next.as_str())
-            .bind(now)
             .bind(&id)
-            .execute(&mut *tx)
-            .await?;
+            .bind(attempts)
+            .execute(&mut **tx)
+            .await
+            .map(|done| done.rows_affected()))?;
             if next == JobStatus::Queued {
                 clear_attempt_records(&mut tx, &id).await?;
+                tx.notify(QUEUED_CHANNEL, &id).await?;
             }
             add_event(&mut tx, &id, now, next, attempts, Some(&message)).await?;
             settled.push(Settled { id, status: next });

@@ -1,14 +1,54 @@
 //! The rows the store hands out, and how each is read from a result row.
 
 use jetsph_core::{Case, CaseLimits};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use sqlx::postgres::PgRow;
 use sqlx::sqlite::SqliteRow;
 use sqlx::Row;
 
 use super::{decode_error, Error};
 
+/// A result row of either backend, read by column name. The schema uses only these column
+/// types on both databases (integers as `BIGINT`, reals as `DOUBLE PRECISION`, text), so one
+/// reader serves both.
+pub(super) trait ReadRow {
+    fn int(&self, column: &str) -> Result<i64, Error>;
+    fn opt_int(&self, column: &str) -> Result<Option<i64>, Error>;
+    fn real(&self, column: &str) -> Result<f64, Error>;
+    fn opt_real(&self, column: &str) -> Result<Option<f64>, Error>;
+    fn text(&self, column: &str) -> Result<String, Error>;
+    fn opt_text(&self, column: &str) -> Result<Option<String>, Error>;
+}
+
+macro_rules! read_row_for {
+    ($row:ty) => {
+        impl ReadRow for $row {
+            fn int(&self, column: &str) -> Result<i64, Error> {
+                self.try_get(column)
+            }
+            fn opt_int(&self, column: &str) -> Result<Option<i64>, Error> {
+                self.try_get(column)
+            }
+            fn real(&self, column: &str) -> Result<f64, Error> {
+                self.try_get(column)
+            }
+            fn opt_real(&self, column: &str) -> Result<Option<f64>, Error> {
+                self.try_get(column)
+            }
+            fn text(&self, column: &str) -> Result<String, Error> {
+                self.try_get(column)
+            }
+            fn opt_text(&self, column: &str) -> Result<Option<String>, Error> {
+                self.try_get(column)
+            }
+        }
+    };
+}
+read_row_for!(SqliteRow);
+read_row_for!(PgRow);
+
 /// A job's place in its life: `queued` -> `running` -> (`cancelling` ->) a terminal status.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum JobStatus {
     Queued,
@@ -93,42 +133,42 @@ pub(super) const JOB_COLUMNS: &str = "j.seq, j.id, j.case_id, j.name, j.dimensio
     j.eta_seconds, j.wall_seconds, j.error, j.created_at, j.started_at, j.finished_at, j.updated_at";
 
 impl JobRow {
-    pub(super) fn from_row(row: &SqliteRow) -> Result<Self, Error> {
-        let status: String = row.try_get("status")?;
+    pub(super) fn from_row(row: &impl ReadRow) -> Result<Self, Error> {
+        let status = row.text("status")?;
         let status = JobStatus::parse(&status)
             .ok_or_else(|| decode_error("status", format!("unknown job status {status:?}")))?;
-        let tags: String = row.try_get("tags")?;
+        let tags = row.text("tags")?;
         let tags: Vec<String> = serde_json::from_str(&tags).map_err(|e| {
             decode_error("tags", format!("tags are not a JSON list of strings: {e}"))
         })?;
         Ok(Self {
-            seq: row.try_get("seq")?,
-            id: row.try_get("id")?,
-            case_id: row.try_get("case_id")?,
-            name: row.try_get("name")?,
-            dimensions: row.try_get("dimensions")?,
-            estimated_particles: row.try_get("estimated_particles")?,
+            seq: row.int("seq")?,
+            id: row.text("id")?,
+            case_id: row.opt_text("case_id")?,
+            name: row.text("name")?,
+            dimensions: row.int("dimensions")?,
+            estimated_particles: row.int("estimated_particles")?,
             status,
-            priority: row.try_get("priority")?,
-            attempts: row.try_get("attempts")?,
-            idempotency_key: row.try_get("idempotency_key")?,
-            request_digest: row.try_get("request_digest")?,
+            priority: row.int("priority")?,
+            attempts: row.int("attempts")?,
+            idempotency_key: row.opt_text("idempotency_key")?,
+            request_digest: row.opt_text("request_digest")?,
             tags,
-            threads: row.try_get("threads")?,
-            max_wall_seconds: row.try_get("max_wall_seconds")?,
-            progress: row.try_get("progress")?,
-            step: row.try_get("step")?,
-            sim_time: row.try_get("sim_time")?,
-            end_time: row.try_get("end_time")?,
-            dt: row.try_get("dt")?,
-            particles: row.try_get("particles")?,
-            eta_seconds: row.try_get("eta_seconds")?,
-            wall_seconds: row.try_get("wall_seconds")?,
-            error: row.try_get("error")?,
-            created_at: row.try_get("created_at")?,
-            started_at: row.try_get("started_at")?,
-            finished_at: row.try_get("finished_at")?,
-            updated_at: row.try_get("updated_at")?,
+            threads: row.opt_int("threads")?,
+            max_wall_seconds: row.real("max_wall_seconds")?,
+            progress: row.real("progress")?,
+            step: row.int("step")?,
+            sim_time: row.real("sim_time")?,
+            end_time: row.real("end_time")?,
+            dt: row.opt_real("dt")?,
+            particles: row.opt_int("particles")?,
+            eta_seconds: row.opt_real("eta_seconds")?,
+            wall_seconds: row.opt_real("wall_seconds")?,
+            error: row.opt_text("error")?,
+            created_at: row.int("created_at")?,
+            started_at: row.opt_int("started_at")?,
+            finished_at: row.opt_int("finished_at")?,
+            updated_at: row.int("updated_at")?,
         })
     }
 }
@@ -177,10 +217,10 @@ pub struct Sample {
 }
 
 impl Sample {
-    pub(super) fn from_row(row: &SqliteRow) -> Result<Self, Error> {
-        let vals: String = row.try_get("vals")?;
+    pub(super) fn from_row(row: &impl ReadRow) -> Result<Self, Error> {
+        let vals = row.text("vals")?;
         Ok(Sample {
-            time: row.try_get("time")?,
+            time: row.real("time")?,
             values: serde_json::from_str(&vals).map_err(|e| decode_error("vals", e.to_string()))?,
         })
     }
@@ -206,13 +246,13 @@ pub struct FrameRow {
 }
 
 impl FrameRow {
-    pub(super) fn from_row(row: &SqliteRow) -> Result<Self, Error> {
+    pub(super) fn from_row(row: &impl ReadRow) -> Result<Self, Error> {
         Ok(FrameRow {
-            index: row.try_get("idx")?,
-            time: row.try_get("time")?,
-            particles: row.try_get("particles")?,
-            vtu_path: row.try_get("vtu_path")?,
-            csv_path: row.try_get("csv_path")?,
+            index: row.int("idx")?,
+            time: row.real("time")?,
+            particles: row.int("particles")?,
+            vtu_path: row.opt_text("vtu_path")?,
+            csv_path: row.opt_text("csv_path")?,
         })
     }
 }
@@ -232,17 +272,17 @@ pub struct CaseRow {
 }
 
 impl CaseRow {
-    pub(super) fn from_row(row: &SqliteRow, with_json: bool) -> Result<Self, Error> {
+    pub(super) fn from_row(row: &impl ReadRow, with_json: bool) -> Result<Self, Error> {
         Ok(CaseRow {
-            seq: row.try_get("seq")?,
-            id: row.try_get("id")?,
-            name: row.try_get("name")?,
-            description: row.try_get("description")?,
-            dimensions: row.try_get("dimensions")?,
-            estimated_particles: row.try_get("estimated_particles")?,
-            created_at: row.try_get("created_at")?,
+            seq: row.int("seq")?,
+            id: row.text("id")?,
+            name: row.text("name")?,
+            description: row.text("description")?,
+            dimensions: row.int("dimensions")?,
+            estimated_particles: row.int("estimated_particles")?,
+            created_at: row.int("created_at")?,
             case_json: if with_json {
-                Some(row.try_get("case_json")?)
+                Some(row.text("case_json")?)
             } else {
                 None
             },

@@ -3,11 +3,10 @@
 use std::collections::{BTreeMap, HashMap};
 
 use serde_json::Value;
-use sqlx::sqlite::SqliteRow;
-use sqlx::Row;
 
-use super::queue::{begin_immediate, insert_job_row};
-use super::{decode_error, Backend, Error, JobStatus, NewJob, Store};
+use super::queue::insert_job_row;
+use super::rows::ReadRow;
+use super::{decode_error, on_pool, on_tx, Error, JobStatus, NewJob, Store};
 
 /// The summary statistics of a gauge column, as the worker records them.
 pub const METRIC_STATS: [&str; 3] = ["last", "max", "mean"];
@@ -29,16 +28,16 @@ pub struct SweepRow {
 const SWEEP_COLUMNS: &str = "seq, id, template, base_json, parameter, name, dimensions, created_at";
 
 impl SweepRow {
-    fn from_row(row: &SqliteRow) -> Result<Self, Error> {
+    fn from_row(row: &impl ReadRow) -> Result<Self, Error> {
         Ok(SweepRow {
-            seq: row.try_get("seq")?,
-            id: row.try_get("id")?,
-            template: row.try_get("template")?,
-            base_json: row.try_get("base_json")?,
-            parameter: row.try_get("parameter")?,
-            name: row.try_get("name")?,
-            dimensions: row.try_get("dimensions")?,
-            created_at: row.try_get("created_at")?,
+            seq: row.int("seq")?,
+            id: row.text("id")?,
+            template: row.opt_text("template")?,
+            base_json: row.text("base_json")?,
+            parameter: row.text("parameter")?,
+            name: row.text("name")?,
+            dimensions: row.int("dimensions")?,
+            created_at: row.int("created_at")?,
         })
     }
 }
@@ -86,18 +85,20 @@ impl Store {
         max_queued: u32,
         now: i64,
     ) -> Result<bool, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let mut tx = begin_immediate(pool).await?;
-        let queued: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE status = 'queued'")
-            .fetch_one(&mut *tx)
-            .await?;
+        let mut tx = self.begin_write().await?;
+        tx.lock_queue().await?;
+        let queued: i64 = on_tx!(&mut tx, tx => sqlx::query_scalar(
+            "SELECT COUNT(*) FROM jobs WHERE status = 'queued'",
+        )
+        .fetch_one(&mut **tx)
+        .await)?;
         if queued + values.len() as i64 > i64::from(max_queued) {
             tx.rollback().await?;
             return Ok(false);
         }
-        sqlx::query(
+        on_tx!(&mut tx, tx => sqlx::query(
             "INSERT INTO sweeps (id, template, base_json, parameter, name, dimensions, created_at) \
-             VALUES (?, ?, ?, ?, ?, ?, ?)",
+             VALUES ($1, $2, $3, $4, $5, $6, $7)",
         )
         .bind(sweep.id)
         .bind(sweep.template)
@@ -106,31 +107,38 @@ impl Store {
         .bind(sweep.name)
         .bind(sweep.dimensions)
         .bind(now)
-        .execute(&mut *tx)
-        .await?;
+        .execute(&mut **tx)
+        .await
+        .map(|done| done.rows_affected()))?;
         let message = format!("submitted by sweep {}", sweep.id);
         for (i, value) in values.iter().enumerate() {
             // The queue's capacity for the whole sweep was checked above, in this transaction.
             insert_job_row(&mut tx, &value.job, None, now, &message).await?;
-            sqlx::query(
-                "INSERT INTO sweep_jobs (sweep_id, idx, value_json, job_id) VALUES (?, ?, ?, ?)",
+            let value_json = value.value.to_string();
+            on_tx!(&mut tx, tx => sqlx::query(
+                "INSERT INTO sweep_jobs (sweep_id, idx, value_json, job_id) VALUES ($1, $2, $3, $4)",
             )
             .bind(sweep.id)
             .bind(i as i64)
-            .bind(value.value.to_string())
+            .bind(&value_json)
             .bind(value.job.id)
-            .execute(&mut *tx)
-            .await?;
+            .execute(&mut **tx)
+            .await
+            .map(|done| done.rows_affected()))?;
         }
         tx.commit().await?;
         Ok(true)
     }
 
     pub async fn get_sweep(&self, id: &str) -> Result<Option<SweepRow>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let sql = format!("SELECT {SWEEP_COLUMNS} FROM sweeps WHERE id = ?");
-        let row = sqlx::query(&sql).bind(id).fetch_optional(pool).await?;
-        row.as_ref().map(SweepRow::from_row).transpose()
+        let sql = format!("SELECT {SWEEP_COLUMNS} FROM sweeps WHERE id = $1");
+        on_pool!(self, pool => sqlx::query(&sql)
+            .bind(id)
+            .fetch_optional(pool)
+            .await?
+            .as_ref()
+            .map(SweepRow::from_row)
+            .transpose())
     }
 
     /// A page of sweeps, newest first: those with `seq < before`.
@@ -139,67 +147,83 @@ impl Store {
         before: Option<i64>,
         limit: i64,
     ) -> Result<Vec<SweepRow>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
         let sql =
-            format!("SELECT {SWEEP_COLUMNS} FROM sweeps WHERE seq < ? ORDER BY seq DESC LIMIT ?");
-        let rows = sqlx::query(&sql)
+            format!("SELECT {SWEEP_COLUMNS} FROM sweeps WHERE seq < $1 ORDER BY seq DESC LIMIT $2");
+        on_pool!(self, pool => sqlx::query(&sql)
             .bind(before.unwrap_or(i64::MAX))
             .bind(limit)
             .fetch_all(pool)
-            .await?;
-        rows.iter().map(SweepRow::from_row).collect()
+            .await?
+            .iter()
+            .map(SweepRow::from_row)
+            .collect())
     }
 
     /// The sweep's values in order, each with its job's state and summary metrics.
     pub async fn sweep_entries(&self, id: &str) -> Result<Vec<SweepEntry>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let rows = sqlx::query(
-            "SELECT sj.idx, sj.value_json, sj.job_id, j.status, j.progress, j.wall_seconds, \
-                 j.error, j.gauge_columns \
-             FROM sweep_jobs sj LEFT JOIN jobs j ON j.id = sj.job_id \
-             WHERE sj.sweep_id = ? ORDER BY sj.idx",
-        )
-        .bind(id)
-        .fetch_all(pool)
-        .await?;
-        let mut out = Vec::with_capacity(rows.len());
-        let mut by_job = HashMap::new();
-        for row in &rows {
-            let value_json: String = row.try_get("value_json")?;
-            let status: Option<String> = row.try_get("status")?;
-            let columns: Option<String> = row.try_get("gauge_columns")?;
-            let job_id: String = row.try_get("job_id")?;
-            by_job.insert(job_id.clone(), out.len());
-            out.push(SweepEntry {
-                index: row.try_get("idx")?,
+        fn read_entry(row: &impl ReadRow) -> Result<SweepEntry, Error> {
+            let value_json = row.text("value_json")?;
+            let status = row.opt_text("status")?;
+            let columns = row.opt_text("gauge_columns")?;
+            Ok(SweepEntry {
+                index: row.int("idx")?,
                 value: serde_json::from_str(&value_json)
                     .map_err(|e| decode_error("value_json", e.to_string()))?,
-                job_id,
+                job_id: row.text("job_id")?,
                 status: status.as_deref().and_then(JobStatus::parse),
-                progress: row.try_get("progress")?,
-                wall_seconds: row.try_get("wall_seconds")?,
-                error: row.try_get("error")?,
+                progress: row.opt_real("progress")?,
+                wall_seconds: row.opt_real("wall_seconds")?,
+                error: row.opt_text("error")?,
                 gauge_columns: match columns {
                     Some(text) => serde_json::from_str(&text)
                         .map_err(|e| decode_error("gauge_columns", e.to_string()))?,
                     None => Vec::new(),
                 },
                 metrics: BTreeMap::new(),
-            });
+            })
         }
-        let metric_rows = sqlx::query(
-            "SELECT m.job_id, m.name, m.last, m.max, m.mean \
-             FROM sweep_jobs sj JOIN metrics m ON m.job_id = sj.job_id WHERE sj.sweep_id = ?",
+        type Metric = (String, String, [Option<f64>; 3]);
+        fn read_metric(row: &impl ReadRow) -> Result<Metric, Error> {
+            Ok((
+                row.text("job_id")?,
+                row.text("name")?,
+                [
+                    row.opt_real("last")?,
+                    row.opt_real("max")?,
+                    row.opt_real("mean")?,
+                ],
+            ))
+        }
+        let mut out: Vec<SweepEntry> = on_pool!(self, pool => sqlx::query(
+            "SELECT sj.idx, sj.value_json, sj.job_id, j.status, j.progress, j.wall_seconds, \
+                 j.error, j.gauge_columns \
+             FROM sweep_jobs sj LEFT JOIN jobs j ON j.id = sj.job_id \
+             WHERE sj.sweep_id = $1 ORDER BY sj.idx",
         )
         .bind(id)
         .fetch_all(pool)
-        .await?;
-        for row in &metric_rows {
-            let job_id: String = row.try_get("job_id")?;
-            let name: String = row.try_get("name")?;
+        .await?
+        .iter()
+        .map(read_entry)
+        .collect::<Result<_, Error>>()?);
+        let by_job: HashMap<String, usize> = out
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (e.job_id.clone(), i))
+            .collect();
+        let metrics: Vec<Metric> = on_pool!(self, pool => sqlx::query(
+            "SELECT m.job_id, m.name, m.last, m.max, m.mean \
+             FROM sweep_jobs sj JOIN metrics m ON m.job_id = sj.job_id WHERE sj.sweep_id = $1",
+        )
+        .bind(id)
+        .fetch_all(pool)
+        .await?
+        .iter()
+        .map(read_metric)
+        .collect::<Result<_, Error>>()?);
+        for (job_id, name, values) in metrics {
             if let Some(&i) = by_job.get(&job_id) {
-                for stat in METRIC_STATS {
-                    let v: Option<f64> = row.try_get(stat)?;
+                for (stat, v) in METRIC_STATS.into_iter().zip(values) {
                     out[i].metrics.insert(format!("{name}.{stat}"), v);
                 }
             }

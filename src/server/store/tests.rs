@@ -1,14 +1,60 @@
-//! The store's transitions on a real SQLite file: opening, claims, the queue's limit, leases.
+//! The store's transitions on a real SQLite file and on a real PostgreSQL (started by
+//! `scripts/test-postgres.sh`): opening, claims, the queue's limit, leases fenced by the
+//! attempt. Every test below `on_both_databases!` runs once on each.
 
 use std::time::Duration;
 
 use super::*;
 use crate::server::time::now_ms;
 
-async fn store_in(dir: &std::path::Path) -> Store {
-    Store::open(&Database::File(dir.join("jetsph.db")))
-        .await
-        .expect("the database opens")
+#[path = "../../../tests/server_support/postgres.rs"]
+mod postgres;
+
+/// `mod name { sqlite, postgres }` for each `async fn name(store: Store)`: the same test on a
+/// fresh SQLite file and on a fresh PostgreSQL database.
+macro_rules! on_both_databases {
+    ($($name:ident),* $(,)?) => {$(
+        mod $name {
+            #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+            async fn sqlite() {
+                let dir = tempfile::tempdir().expect("a temp dir");
+                let store = super::Store::open(&super::Database::File(dir.path().join("jetsph.db")))
+                    .await
+                    .expect("the database opens");
+                super::$name(store).await;
+            }
+
+            #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+            async fn postgres() {
+                let url = super::postgres::fresh_database().await;
+                let store = super::Store::open(&super::Database::Url(url))
+                    .await
+                    .expect("the database opens");
+                assert_eq!(store.backend_name(), "postgres");
+                super::$name(store).await;
+            }
+        }
+    )*};
+}
+
+on_both_databases!(
+    claims_take_the_highest_priority_then_the_oldest,
+    a_full_queue_refuses_new_jobs,
+    expired_leases_are_requeued_then_failed_and_cancelling_ends_cancelled,
+    writes_are_fenced_by_the_attempt,
+    the_reaper_leaves_the_jobs_this_process_runs,
+    a_hand_back_requeues_a_running_job_and_cancels_a_cancelling_one,
+    concurrent_claims_take_each_job_once,
+    queued_jobs_notify_listeners,
+);
+
+fn no_write() -> ProgressWrite<'static> {
+    ProgressWrite {
+        update: None,
+        samples: &[],
+        frames: &[],
+        broadcast: None,
+    }
 }
 
 async fn enqueue(store: &Store, name: &str, priority: i64) -> String {
@@ -29,7 +75,7 @@ async fn enqueue(store: &Store, name: &str, priority: i64) -> String {
         gauge_columns: &["h".to_string()],
         end_time: 1.0,
     };
-    match store.insert_job(&job, 10, now_ms()).await.expect("insert") {
+    match store.insert_job(&job, 1000, now_ms()).await.expect("insert") {
         InsertOutcome::Inserted(row) => row.id,
         _ => panic!("the job was not queued"),
     }
@@ -62,7 +108,9 @@ async fn opens_in_wal_mode_and_migrates_twice() {
         dir.path().join("sub/jetsph.db").display()
     ));
     let store = Store::open(&url).await.expect("the database opens");
-    let Backend::Sqlite(pool) = &store.backend;
+    let Backend::Sqlite(pool) = &store.backend else {
+        unreachable!("a sqlite URL")
+    };
     let mode: String = sqlx::query_scalar("PRAGMA journal_mode")
         .fetch_one(pool)
         .await
@@ -71,18 +119,30 @@ async fn opens_in_wal_mode_and_migrates_twice() {
     store.close().await;
     // A second start applies nothing and checks the checksums.
     let store = Store::open(&url).await.expect("the database opens again");
-    let Backend::Sqlite(pool) = &store.backend;
-    let applied: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM _sqlx_migrations")
+    let applied: i64 = on_pool!(store, pool => sqlx::query_scalar("SELECT COUNT(*) FROM _sqlx_migrations")
         .fetch_one(pool)
         .await
-        .expect("migrations table");
+        .expect("migrations table"));
     assert_eq!(applied, migrations::COUNT as i64);
 }
 
 #[tokio::test]
-async fn claims_take_the_highest_priority_then_the_oldest() {
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let store = store_in(dir.path()).await;
+async fn postgres_migrates_twice_and_nodes_may_start_together() {
+    let url = Database::Url(postgres::fresh_database().await);
+    // Three nodes start at once: sqlx's advisory lock lets one migrate, the others wait.
+    let opened = futures_util::future::join_all((0..3).map(|_| Store::open(&url))).await;
+    for store in &opened {
+        assert!(store.is_ok(), "{:?}", store.as_ref().err());
+    }
+    let store = Store::open(&url).await.expect("the database opens again");
+    let applied: i64 = on_pool!(store, pool => sqlx::query_scalar("SELECT COUNT(*) FROM _sqlx_migrations")
+        .fetch_one(pool)
+        .await
+        .expect("migrations table"));
+    assert_eq!(applied, migrations::COUNT as i64);
+}
+
+async fn claims_take_the_highest_priority_then_the_oldest(store: Store) {
     let a = enqueue(&store, "a", 0).await;
     let b = enqueue(&store, "b", 5).await;
     let c = enqueue(&store, "c", 0).await;
@@ -100,10 +160,7 @@ async fn claims_take_the_highest_priority_then_the_oldest() {
     assert_eq!(order, [b, a, c]);
 }
 
-#[tokio::test]
-async fn a_full_queue_refuses_new_jobs() {
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let store = store_in(dir.path()).await;
+async fn a_full_queue_refuses_new_jobs(store: Store) {
     let columns = ["h".to_string()];
     for i in 0..3 {
         let id = format!("job-{i}");
@@ -158,10 +215,7 @@ async fn a_full_queue_refuses_new_jobs() {
     ));
 }
 
-#[tokio::test]
-async fn expired_leases_are_requeued_then_failed_and_cancelling_ends_cancelled() {
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let store = store_in(dir.path()).await;
+async fn expired_leases_are_requeued_then_failed_and_cancelling_ends_cancelled(store: Store) {
     let crashy = enqueue(&store, "crashy", 1).await;
     let cancelled = enqueue(&store, "cancelled", 0).await;
     let past = now_ms() - 60_000;
@@ -182,7 +236,7 @@ async fn expired_leases_are_requeued_then_failed_and_cancelling_ends_cancelled()
 
     assert_eq!(
         store
-            .recover_expired(2, now_ms())
+            .recover_expired(2, None, now_ms())
             .await
             .expect("recover")
             .len(),
@@ -200,7 +254,7 @@ async fn expired_leases_are_requeued_then_failed_and_cancelling_ends_cancelled()
     assert_eq!(live.row.attempts, 2);
     assert_eq!(
         store
-            .recover_expired(2, now_ms())
+            .recover_expired(2, None, now_ms())
             .await
             .expect("recover")
             .len(),
@@ -209,7 +263,7 @@ async fn expired_leases_are_requeued_then_failed_and_cancelling_ends_cancelled()
     // Once it has been started max_attempts (2) times, a crash fails it.
     assert_eq!(
         store
-            .recover_expired(2, now_ms() + 120_000)
+            .recover_expired(2, None, now_ms() + 120_000)
             .await
             .expect("recover")
             .len(),
@@ -219,17 +273,233 @@ async fn expired_leases_are_requeued_then_failed_and_cancelling_ends_cancelled()
     assert_eq!(row.status, JobStatus::Failed);
     assert!(row.error.unwrap_or_default().contains("2 times"));
     // The lost owner can no longer write.
-    let write = ProgressWrite {
-        update: None,
-        samples: &[],
-        frames: &[],
-    };
     let lease = Duration::from_secs(1);
+    let attempt = Attempt {
+        job_id: &crashy,
+        owner: "alive",
+        attempt: 2,
+    };
     assert_eq!(
         store
-            .write_progress(&crashy, "alive", &write, lease, now_ms())
+            .write_progress(attempt, &no_write(), lease, now_ms())
             .await
             .expect("write"),
         None
     );
+}
+
+/// A worker of this very process whose job was requeued and claimed again (by a sibling
+/// worker: the same owner) can no longer write about it: the attempt number fences it.
+async fn writes_are_fenced_by_the_attempt(store: Store) {
+    let id = enqueue(&store, "fenced", 0).await;
+    let lease = Duration::from_secs(1);
+    let past = now_ms() - 60_000;
+    let first = store
+        .claim_next("node", lease, past)
+        .await
+        .expect("claim")
+        .expect("a job");
+    assert_eq!(first.row.attempts, 1);
+    // Its heartbeat stalled: the lease expired, the job went back and the same node took it.
+    assert_eq!(
+        store
+            .recover_expired(3, None, now_ms())
+            .await
+            .expect("recover")
+            .len(),
+        1
+    );
+    let second = store
+        .claim_next("node", Duration::from_secs(60), now_ms())
+        .await
+        .expect("claim")
+        .expect("the requeued job");
+    assert_eq!(second.row.attempts, 2);
+    let stale = Attempt {
+        job_id: &id,
+        owner: "node",
+        attempt: 1,
+    };
+    let live = Attempt {
+        attempt: 2,
+        ..stale
+    };
+    let samples = [(
+        0,
+        Sample {
+            time: 0.5,
+            values: vec![Some(1.0)],
+        },
+    )];
+    let stale_write = ProgressWrite {
+        samples: &samples,
+        ..no_write()
+    };
+    assert_eq!(
+        store
+            .write_progress(stale, &stale_write, lease, now_ms())
+            .await
+            .expect("write"),
+        None,
+        "the first attempt's heartbeat is refused"
+    );
+    assert!(store.samples(&id).await.expect("samples").is_empty());
+    let end = Finish {
+        status: JobStatus::Failed,
+        summary: None,
+        error: Some("late"),
+        message: "late",
+    };
+    assert!(!store.finish(stale, &end, now_ms()).await.expect("finish"));
+    assert_eq!(
+        store
+            .hand_back(stale, "late", now_ms())
+            .await
+            .expect("hand back"),
+        HandBack::NotOwned
+    );
+    assert_eq!(status_of(&store, &id).await, JobStatus::Running);
+    // The live attempt writes and finishes.
+    assert_eq!(
+        store
+            .write_progress(live, &no_write(), lease, now_ms())
+            .await
+            .expect("write"),
+        Some(JobStatus::Running)
+    );
+    let done = Finish {
+        status: JobStatus::Succeeded,
+        summary: None,
+        error: None,
+        message: "done",
+    };
+    assert!(store.finish(live, &done, now_ms()).await.expect("finish"));
+    assert_eq!(status_of(&store, &id).await, JobStatus::Succeeded);
+}
+
+/// However late its heartbeat, a job this process still runs is not requeued by its own
+/// reaper; another process's expired job is.
+async fn the_reaper_leaves_the_jobs_this_process_runs(store: Store) {
+    let mine = enqueue(&store, "mine", 1).await;
+    let theirs = enqueue(&store, "theirs", 0).await;
+    let past = now_ms() - 60_000;
+    let lease = Duration::from_secs(1);
+    store.claim_next("me", lease, past).await.expect("claim");
+    store.claim_next("them", lease, past).await.expect("claim");
+    let live = vec![mine.clone()];
+    let settled = store
+        .recover_expired(3, Some(("me", &live)), now_ms())
+        .await
+        .expect("recover");
+    let ids: Vec<&str> = settled.iter().map(|s| s.id.as_str()).collect();
+    assert_eq!(ids, [theirs.as_str()]);
+    assert_eq!(status_of(&store, &mine).await, JobStatus::Running);
+    assert_eq!(status_of(&store, &theirs).await, JobStatus::Queued);
+}
+
+/// At shutdown a running job goes back to the queue without counting the attempt; one whose
+/// user asked to cancel it ends cancelled.
+async fn a_hand_back_requeues_a_running_job_and_cancels_a_cancelling_one(store: Store) {
+    let running = enqueue(&store, "running", 1).await;
+    let cancelling = enqueue(&store, "cancelling", 0).await;
+    let lease = Duration::from_secs(60);
+    store
+        .claim_next("me", lease, now_ms())
+        .await
+        .expect("claim");
+    store
+        .claim_next("me", lease, now_ms())
+        .await
+        .expect("claim");
+    store
+        .request_cancel(&cancelling, now_ms())
+        .await
+        .expect("cancel");
+    fn attempt(job_id: &str) -> Attempt<'_> {
+        Attempt {
+            job_id,
+            owner: "me",
+            attempt: 1,
+        }
+    }
+    assert_eq!(
+        store
+            .hand_back(attempt(&running), "shutdown", now_ms())
+            .await
+            .expect("hand back"),
+        HandBack::Requeued
+    );
+    assert_eq!(
+        store
+            .hand_back(attempt(&cancelling), "shutdown", now_ms())
+            .await
+            .expect("hand back"),
+        HandBack::Cancelled
+    );
+    let row = store
+        .get_job(&running)
+        .await
+        .expect("read")
+        .expect("exists");
+    assert_eq!((row.status, row.attempts), (JobStatus::Queued, 0));
+    let row = store
+        .get_job(&cancelling)
+        .await
+        .expect("read")
+        .expect("exists");
+    assert_eq!(row.status, JobStatus::Cancelled);
+    assert!(row.finished_at.is_some());
+}
+
+/// Eight workers claiming at once take every job exactly once.
+async fn concurrent_claims_take_each_job_once(store: Store) {
+    let mut queued = Vec::new();
+    for i in 0..40 {
+        queued.push(enqueue(&store, &format!("job-{i}"), i % 3).await);
+    }
+    let workers = (0..8).map(|w| {
+        let store = store.clone();
+        tokio::spawn(async move {
+            let owner = format!("worker-{w}");
+            let mut got = Vec::new();
+            while let Some(job) = store
+                .claim_next(&owner, Duration::from_secs(60), now_ms())
+                .await
+                .expect("claim")
+            {
+                got.push(job.row.id);
+            }
+            got
+        })
+    });
+    let mut claimed: Vec<String> = Vec::new();
+    for worker in workers {
+        claimed.extend(worker.await.expect("a worker"));
+    }
+    claimed.sort();
+    queued.sort();
+    assert_eq!(claimed, queued);
+}
+
+/// On PostgreSQL a queued job wakes listeners at once; SQLite has no listener (it polls).
+async fn queued_jobs_notify_listeners(store: Store) {
+    let Some(mut listener) = store.listen().await.expect("listen") else {
+        assert_eq!(store.backend_name(), "sqlite");
+        return;
+    };
+    let id = enqueue(&store, "wakes", 0).await;
+    let notice = tokio::time::timeout(Duration::from_secs(5), listener.next())
+        .await
+        .expect("a notice within 5 s")
+        .expect("the listener works");
+    assert_eq!(notice, Notice::Queued(id));
+    store
+        .broadcast_progress("{\"job_id\":\"x\"}")
+        .await
+        .expect("broadcast");
+    let notice = tokio::time::timeout(Duration::from_secs(5), listener.next())
+        .await
+        .expect("a notice within 5 s")
+        .expect("the listener works");
+    assert_eq!(notice, Notice::Progress("{\"job_id\":\"x\"}".into()));
 }
