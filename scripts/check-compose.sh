@@ -21,6 +21,15 @@ else
     compose=(docker-compose)
 fi
 
-"${compose[@]}" version | head -n 1
+"${compose[@]}" version | sed -n 1p  # sed reads it all: head could SIGPIPE it
 "${compose[@]}" -f docker-compose.yml config -q
-echo "docker-compose.yml: valid"
+# The cluster profile's services too (PostgreSQL, MinIO, one API, two workers).
+"${compose[@]}" -f docker-compose.yml --profile cluster config -q
+services=$("${compose[@]}" -f docker-compose.yml --profile cluster config --services | sort | tr '\n' ' ')
+for wanted in jetsph jetsph-api jetsph-worker-1 jetsph-worker-2 minio postgres; do
+    case " $services " in
+    *" $wanted "*) ;;
+    *) echo "error: the cluster profile has no service $wanted (it has: $services)" >&2; exit 1 ;;
+    esac
+done
+echo "docker-compose.yml: valid (default service, and the cluster profile: $services)"
