@@ -2,7 +2,8 @@
 //! coarse levels end to end (its table as it fills in, the same numbers as `jetsph study`, its
 //! CSV and plot), a study cancelled while it runs, a sweep of the paper's two plane jets with a
 //! refinement (each angle extrapolated to zero spacing, plotted with error bars), and the
-//! errors of each. Runs are coarse (3 to 6 particles across the nozzle): seconds each.
+//! errors of each. Runs are coarse (3 to 6 particles across the nozzle): seconds each. Every
+//! test runs on SQLite and on a real PostgreSQL (`on_both_databases!`).
 //!
 //! Set `JETSPH_PICTURES_DIR` to keep the PNGs the tests fetch, to look at them.
 
@@ -14,6 +15,13 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 use server_support::*;
+
+on_both_databases!(
+    a_study_runs_its_levels_and_reports_each_metric_with_its_error_bars,
+    a_running_study_is_cancelled_and_studies_page_newest_first,
+    a_sweep_with_a_refinement_extrapolates_each_value_and_plots_error_bars,
+    bad_study_requests_are_located_and_queue_nothing,
+);
 
 /// The plots' colours (`plots::LINE_COLOURS`): a study's levels and a sweep's extrapolated
 /// values, a study's Richardson curve and a sweep's finest levels, a study's GCI bar.
@@ -166,10 +174,9 @@ fn command_line_study(request: &Value, dir: &Path) -> Value {
     serde_json::from_str(&text).expect("JSON")
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_study_runs_its_levels_and_reports_each_metric_with_its_error_bars() {
+async fn a_study_runs_its_levels_and_reports_each_metric_with_its_error_bars(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     let mut request = smoke_study();
@@ -400,10 +407,9 @@ async fn a_study_runs_its_levels_and_reports_each_metric_with_its_error_bars() {
     expect_error(response, 404, "not_found").await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_running_study_is_cancelled_and_studies_page_newest_first() {
+async fn a_running_study_is_cancelled_and_studies_page_newest_first(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     // Long levels, so that the first runs while the rest wait; two more studies queue behind.
@@ -511,10 +517,9 @@ async fn a_running_study_is_cancelled_and_studies_page_newest_first() {
     assert_eq!(jobs["jobs"], json!([]), "{jobs}");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_sweep_with_a_refinement_extrapolates_each_value_and_plots_error_bars() {
+async fn a_sweep_with_a_refinement_extrapolates_each_value_and_plots_error_bars(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
 
     // The paper's two plane jets, 20 and 30 degrees to the vertical, at 3, 4 and 6 particles
@@ -656,10 +661,9 @@ async fn a_sweep_with_a_refinement_extrapolates_each_value_and_plots_error_bars(
     assert_eq!(tagged["jobs"], json!([]), "{tagged}");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn bad_study_requests_are_located_and_queue_nothing() {
+async fn bad_study_requests_are_located_and_queue_nothing(db: Db) {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start_with(&db, dir.path(), &[]);
     let client = client();
     let still_tank: Value = serde_json::from_str(
         &std::fs::read_to_string(

@@ -1,12 +1,11 @@
 //! Resolution studies: one row per study, one `study_jobs` row per level, each joined to its
 //! job; and refined sweeps, whose values are studies.
 
-use sqlx::sqlite::SqliteRow;
-use sqlx::Row;
-
-use super::queue::{begin_immediate, insert_job_row, Tx};
+use super::queue::insert_job_row;
+use super::rows::ReadRow;
 use super::sweeps::insert_sweep_row;
-use super::{decode_error, Backend, Error, JobStatus, NewJob, NewSweep, Store};
+use super::tx::Tx;
+use super::{decode_error, on_pool, on_tx, Error, JobStatus, NewJob, NewSweep, Store};
 
 /// A study as stored.
 #[derive(Clone, Debug)]
@@ -36,14 +35,13 @@ const STUDY_COLUMNS: &str = "seq, id, name, template, dimensions, refine_paramet
     sweep_id, sweep_index, sweep_value_json, created_at";
 
 impl StudyRow {
-    fn from_row(row: &SqliteRow) -> Result<Self, Error> {
-        let sweep_id: Option<String> = row.try_get("sweep_id")?;
-        let sweep = match sweep_id {
+    fn from_row(row: &impl ReadRow) -> Result<Self, Error> {
+        let sweep = match row.opt_text("sweep_id")? {
             Some(sweep_id) => {
-                let value: Option<String> = row.try_get("sweep_value_json")?;
+                let value = row.opt_text("sweep_value_json")?;
                 Some(SweepPlace {
                     sweep_id,
-                    index: row.try_get::<Option<i64>, _>("sweep_index")?.unwrap_or(0),
+                    index: row.opt_int("sweep_index")?.unwrap_or(0),
                     value: serde_json::from_str(value.as_deref().unwrap_or("null"))
                         .map_err(|e| decode_error("sweep_value_json", e.to_string()))?,
                 })
@@ -51,15 +49,15 @@ impl StudyRow {
             None => None,
         };
         Ok(StudyRow {
-            seq: row.try_get("seq")?,
-            id: row.try_get("id")?,
-            name: row.try_get("name")?,
-            template: row.try_get("template")?,
-            dimensions: row.try_get("dimensions")?,
-            refine_parameter: row.try_get("refine_parameter")?,
-            request_json: row.try_get("request_json")?,
+            seq: row.int("seq")?,
+            id: row.text("id")?,
+            name: row.text("name")?,
+            template: row.opt_text("template")?,
+            dimensions: row.int("dimensions")?,
+            refine_parameter: row.text("refine_parameter")?,
+            request_json: row.text("request_json")?,
             sweep,
-            created_at: row.try_get("created_at")?,
+            created_at: row.int("created_at")?,
         })
     }
 }
@@ -121,10 +119,10 @@ async fn insert_study_rows(
         Some((index, value)) => (Some(*index), Some(value.as_str())),
         None => (None, None),
     };
-    sqlx::query(
+    on_tx!(tx, tx => sqlx::query(
         "INSERT INTO studies (id, name, template, dimensions, refine_parameter, request_json, \
              sweep_id, sweep_index, sweep_value_json, created_at) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
     )
     .bind(study.id)
     .bind(study.name)
@@ -137,13 +135,14 @@ async fn insert_study_rows(
     .bind(value_json)
     .bind(now)
     .execute(&mut **tx)
-    .await?;
+    .await
+    .map(|done| done.rows_affected()))?;
     let message = format!("submitted by study {}", study.id);
     for (level, entry) in insert.levels.iter().enumerate() {
         insert_job_row(tx, &entry.job, None, now, &message).await?;
-        sqlx::query(
+        on_tx!(tx, tx => sqlx::query(
             "INSERT INTO study_jobs (study_id, level, value, spacing, job_id) \
-             VALUES (?, ?, ?, ?, ?)",
+             VALUES ($1, $2, $3, $4, $5)",
         )
         .bind(study.id)
         .bind(level as i64)
@@ -151,16 +150,21 @@ async fn insert_study_rows(
         .bind(entry.spacing)
         .bind(entry.job.id)
         .execute(&mut **tx)
-        .await?;
+        .await
+        .map(|done| done.rows_affected()))?;
     }
     Ok(())
 }
 
-/// Whether `jobs` more queued jobs fit beside those already queued.
+/// Whether `jobs` more queued jobs fit beside those already queued; on PostgreSQL it first
+/// takes the queue's lock, which holds other submissions back until `tx` ends.
 async fn room_for(tx: &mut Tx, jobs: usize, max_queued: u32) -> Result<bool, Error> {
-    let queued: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE status = 'queued'")
-        .fetch_one(&mut **tx)
-        .await?;
+    tx.lock_queue().await?;
+    let queued: i64 = on_tx!(tx, tx => sqlx::query_scalar(
+        "SELECT COUNT(*) FROM jobs WHERE status = 'queued'",
+    )
+    .fetch_one(&mut **tx)
+    .await)?;
     Ok(queued + jobs as i64 <= i64::from(max_queued))
 }
 
@@ -173,8 +177,7 @@ impl Store {
         max_queued: u32,
         now: i64,
     ) -> Result<bool, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let mut tx = begin_immediate(pool).await?;
+        let mut tx = self.begin_write().await?;
         if !room_for(&mut tx, insert.levels.len(), max_queued).await? {
             tx.rollback().await?;
             return Ok(false);
@@ -193,8 +196,7 @@ impl Store {
         max_queued: u32,
         now: i64,
     ) -> Result<bool, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let mut tx = begin_immediate(pool).await?;
+        let mut tx = self.begin_write().await?;
         let jobs = studies.iter().map(|s| s.levels.len()).sum();
         if !room_for(&mut tx, jobs, max_queued).await? {
             tx.rollback().await?;
@@ -209,10 +211,14 @@ impl Store {
     }
 
     pub async fn get_study(&self, id: &str) -> Result<Option<StudyRow>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let sql = format!("SELECT {STUDY_COLUMNS} FROM studies WHERE id = ?");
-        let row = sqlx::query(&sql).bind(id).fetch_optional(pool).await?;
-        row.as_ref().map(StudyRow::from_row).transpose()
+        let sql = format!("SELECT {STUDY_COLUMNS} FROM studies WHERE id = $1");
+        on_pool!(self, pool => sqlx::query(&sql)
+            .bind(id)
+            .fetch_optional(pool)
+            .await?
+            .as_ref()
+            .map(StudyRow::from_row)
+            .transpose())
     }
 
     /// A page of studies, newest first: those with `seq < before`.
@@ -221,72 +227,78 @@ impl Store {
         before: Option<i64>,
         limit: i64,
     ) -> Result<Vec<StudyRow>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let sql =
-            format!("SELECT {STUDY_COLUMNS} FROM studies WHERE seq < ? ORDER BY seq DESC LIMIT ?");
-        let rows = sqlx::query(&sql)
+        let sql = format!(
+            "SELECT {STUDY_COLUMNS} FROM studies WHERE seq < $1 ORDER BY seq DESC LIMIT $2"
+        );
+        on_pool!(self, pool => sqlx::query(&sql)
             .bind(before.unwrap_or(i64::MAX))
             .bind(limit)
             .fetch_all(pool)
-            .await?;
-        rows.iter().map(StudyRow::from_row).collect()
+            .await?
+            .iter()
+            .map(StudyRow::from_row)
+            .collect())
     }
 
     /// The studies of a refined sweep, in the order of its values.
     pub async fn sweep_studies(&self, sweep_id: &str) -> Result<Vec<StudyRow>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
         let sql = format!(
-            "SELECT {STUDY_COLUMNS} FROM studies WHERE sweep_id = ? ORDER BY sweep_index, seq"
+            "SELECT {STUDY_COLUMNS} FROM studies WHERE sweep_id = $1 ORDER BY sweep_index, seq"
         );
-        let rows = sqlx::query(&sql).bind(sweep_id).fetch_all(pool).await?;
-        rows.iter().map(StudyRow::from_row).collect()
+        on_pool!(self, pool => sqlx::query(&sql)
+            .bind(sweep_id)
+            .fetch_all(pool)
+            .await?
+            .iter()
+            .map(StudyRow::from_row)
+            .collect())
     }
 
     /// The study's levels, coarse first, each with its job's state.
     pub async fn study_levels(&self, study_id: &str) -> Result<Vec<StudyLevelEntry>, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let rows = sqlx::query(
+        fn read(row: &impl ReadRow) -> Result<StudyLevelEntry, Error> {
+            let status = row.opt_text("status")?;
+            let columns = row.opt_text("gauge_columns")?;
+            Ok(StudyLevelEntry {
+                level: row.int("level")?,
+                value: row.real("value")?,
+                spacing: row.real("spacing")?,
+                job_id: row.text("job_id")?,
+                status: status.as_deref().and_then(JobStatus::parse),
+                progress: row.opt_real("progress")?,
+                wall_seconds: row.opt_real("wall_seconds")?,
+                error: row.opt_text("error")?,
+                sim_time: row.opt_real("sim_time")?,
+                gauge_columns: match columns {
+                    Some(text) => serde_json::from_str(&text)
+                        .map_err(|e| decode_error("gauge_columns", e.to_string()))?,
+                    None => Vec::new(),
+                },
+            })
+        }
+        on_pool!(self, pool => sqlx::query(
             "SELECT sj.level, sj.value, sj.spacing, sj.job_id, j.status, j.progress, \
                  j.wall_seconds, j.error, j.sim_time, j.gauge_columns \
              FROM study_jobs sj LEFT JOIN jobs j ON j.id = sj.job_id \
-             WHERE sj.study_id = ? ORDER BY sj.level",
+             WHERE sj.study_id = $1 ORDER BY sj.level",
         )
         .bind(study_id)
         .fetch_all(pool)
-        .await?;
-        rows.iter()
-            .map(|row| {
-                let status: Option<String> = row.try_get("status")?;
-                let columns: Option<String> = row.try_get("gauge_columns")?;
-                Ok(StudyLevelEntry {
-                    level: row.try_get("level")?,
-                    value: row.try_get("value")?,
-                    spacing: row.try_get("spacing")?,
-                    job_id: row.try_get("job_id")?,
-                    status: status.as_deref().and_then(JobStatus::parse),
-                    progress: row.try_get("progress")?,
-                    wall_seconds: row.try_get("wall_seconds")?,
-                    error: row.try_get("error")?,
-                    sim_time: row.try_get("sim_time")?,
-                    gauge_columns: match columns {
-                        Some(text) => serde_json::from_str(&text)
-                            .map_err(|e| decode_error("gauge_columns", e.to_string()))?,
-                        None => Vec::new(),
-                    },
-                })
-            })
-            .collect()
+        .await?
+        .iter()
+        .map(read)
+        .collect())
     }
 
     /// Deletes the study and its list of levels; its jobs are the caller's to delete first.
     /// Returns false when there was no such study.
     pub async fn delete_study(&self, id: &str) -> Result<bool, Error> {
-        let Backend::Sqlite(pool) = &self.backend;
-        let done = sqlx::query("DELETE FROM studies WHERE id = ?")
+        let deleted = on_pool!(self, pool => sqlx::query("DELETE FROM studies WHERE id = $1")
             .bind(id)
             .execute(pool)
-            .await?;
-        Ok(done.rows_affected() > 0)
+            .await?
+            .rows_affected());
+        Ok(deleted > 0)
     }
 }
 
@@ -297,9 +309,16 @@ mod tests {
 
     use jetsph_core::{GaugeStats, RunStatus, Summary};
 
-    use super::super::{Database, Finish};
+    use super::super::tests::on_both_databases;
+    use super::super::{Attempt, Finish};
     use super::*;
     use crate::server::time::now_ms;
+
+    on_both_databases!(
+        a_study_and_its_levels_go_in_whole_and_read_back_coarse_first,
+        a_refined_sweep_holds_one_study_per_value_and_takes_them_when_deleted,
+        a_level_finished_by_a_stale_attempt_writes_nothing,
+    );
 
     fn job<'a>(id: &'a str, tags: &'a [String], columns: &'a [String]) -> NewJob<'a> {
         NewJob {
@@ -377,12 +396,7 @@ mod tests {
         }
     }
 
-    #[tokio::test]
-    async fn a_study_and_its_levels_go_in_whole_and_read_back_coarse_first() {
-        let dir = tempfile::tempdir().expect("a temp dir");
-        let store = Store::open(&Database::File(dir.path().join("jetsph.db")))
-            .await
-            .expect("the database opens");
+    async fn a_study_and_its_levels_go_in_whole_and_read_back_coarse_first(store: Store) {
         let columns = vec!["fountain".to_string()];
         let tags = vec!["study:s1".to_string()];
         let jobs: Vec<String> = (0..3).map(|i| format!("s1-{i}")).collect();
@@ -421,10 +435,12 @@ mod tests {
             error: None,
             message: "completed",
         };
-        assert!(store
-            .finish("s1-0", "me", &end, now_ms())
-            .await
-            .expect("finish"));
+        let attempt = Attempt {
+            job_id: "s1-0",
+            owner: "me",
+            attempt: claimed.row.attempts,
+        };
+        assert!(store.finish(attempt, &end, now_ms()).await.expect("finish"));
         let levels = store.study_levels("s1").await.expect("levels");
         assert_eq!(levels[0].status, Some(JobStatus::Succeeded));
         assert_eq!(levels[0].sim_time, Some(0.75));
@@ -444,12 +460,7 @@ mod tests {
         assert!(store.study_levels("s1").await.expect("levels").is_empty());
     }
 
-    #[tokio::test]
-    async fn a_refined_sweep_holds_one_study_per_value_and_takes_them_when_deleted() {
-        let dir = tempfile::tempdir().expect("a temp dir");
-        let store = Store::open(&Database::File(dir.path().join("jetsph.db")))
-            .await
-            .expect("the database opens");
+    async fn a_refined_sweep_holds_one_study_per_value_and_takes_them_when_deleted(store: Store) {
         let columns = vec!["fountain".to_string()];
         let tags = vec!["sweep:w".to_string()];
         let a: Vec<String> = (0..3).map(|i| format!("a-{i}")).collect();
@@ -497,5 +508,63 @@ mod tests {
         assert!(store.delete_sweep("w").await.expect("delete"));
         assert!(store.get_study("a").await.expect("read").is_none());
         assert!(store.study_levels("b").await.expect("levels").is_empty());
+    }
+
+    /// A level whose first attempt lost its lease and ran again: the stale attempt's outcome
+    /// (its metrics with their uncertainty) is refused, and the level reads the live attempt's.
+    async fn a_level_finished_by_a_stale_attempt_writes_nothing(store: Store) {
+        let columns = vec!["fountain".to_string()];
+        let tags = vec!["study:f".to_string()];
+        let jobs: Vec<String> = (0..3).map(|i| format!("f-{i}")).collect();
+        let insert = study("f", &jobs, &tags, &columns, None);
+        assert!(store
+            .insert_study(&insert, 10, now_ms())
+            .await
+            .expect("insert"));
+        let past = now_ms() - 60_000;
+        let first = store
+            .claim_next("node", Duration::from_secs(1), past)
+            .await
+            .expect("claim")
+            .expect("a job");
+        assert_eq!(first.row.id, "f-0");
+        let settled = store
+            .recover_expired(3, None, now_ms())
+            .await
+            .expect("recover");
+        assert_eq!(settled.len(), 1);
+        let second = store
+            .claim_next("node", Duration::from_secs(60), now_ms())
+            .await
+            .expect("claim")
+            .expect("the requeued level");
+        assert_eq!((second.row.id.as_str(), second.row.attempts), ("f-0", 2));
+
+        let summary = summary(&columns);
+        let end = Finish {
+            status: JobStatus::Succeeded,
+            summary: Some(&summary),
+            error: None,
+            message: "completed",
+        };
+        let stale = Attempt {
+            job_id: "f-0",
+            owner: "node",
+            attempt: first.row.attempts,
+        };
+        assert!(!store.finish(stale, &end, now_ms()).await.expect("finish"));
+        assert!(store.metrics("f-0").await.expect("metrics").is_empty());
+        let levels = store.study_levels("f").await.expect("levels");
+        assert_eq!(levels[0].status, Some(JobStatus::Running));
+
+        let live = Attempt {
+            attempt: second.row.attempts,
+            ..stale
+        };
+        assert!(store.finish(live, &end, now_ms()).await.expect("finish"));
+        let levels = store.study_levels("f").await.expect("levels");
+        assert_eq!(levels[0].status, Some(JobStatus::Succeeded));
+        let metrics = store.metrics("f-0").await.expect("metrics");
+        assert_eq!(metrics[0].mean_ci95, Some(0.021));
     }
 }
