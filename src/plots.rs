@@ -14,6 +14,7 @@ pub mod study;
 use std::sync::OnceLock;
 
 use jetsph_core::case::{Case, GaugeKind, Wall};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -742,6 +743,61 @@ fn padded((lo, hi): (f64, f64)) -> (f64, f64) {
     }
 }
 
+/// What a chart's frame shows: its caption, the data ranges of both axes and their names.
+struct ChartFrame<'t> {
+    caption: &'t str,
+    caption_size: u32,
+    x: (f64, f64),
+    y: (f64, f64),
+    x_label: &'t str,
+    y_label: &'t str,
+}
+
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart on `root` with its caption, light and bold grid lines, and both axes labelled, their
+/// ticks written to the precision their span needs: the frame every line plot shares.
+fn framed_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    frame: &ChartFrame<'_>,
+) -> Result<Chart<'a, 'b>, PlotError> {
+    let ((x0, x1), (y0, y1)) = (frame.x, frame.y);
+    let mut chart = ChartBuilder::on(root)
+        .caption(frame.caption, (FAMILY, frame.caption_size))
+        .margin(MARGIN)
+        .x_label_area_size(X_LABELS)
+        .y_label_area_size(Y_LABELS + 10)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(fail)?;
+    let x_fmt = |v: &f64| tick_label(*v, x1 - x0);
+    let y_fmt = |v: &f64| tick_label(*v, y1 - y0);
+    chart
+        .configure_mesh()
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .x_desc(frame.x_label)
+        .y_desc(frame.y_label)
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
+        .label_style((FAMILY, 13))
+        .axis_desc_style((FAMILY, 15))
+        .draw()
+        .map_err(fail)?;
+    Ok(chart)
+}
+
+/// Writes "no data yet" across the middle of a chart that has nothing to show.
+fn no_data_yet(root: &DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError> {
+    let (w, h) = root.dim_in_pixel();
+    root.draw(&Text::new(
+        "no data yet",
+        (w as i32 / 2 - 50, h as i32 / 2),
+        (FAMILY, 20).into_font().color(&RGBColor(120, 120, 120)),
+    ))
+    .map_err(fail)
+}
+
 /// Renders a line plot; an empty one (no data yet) says so.
 pub fn line_png(plot: &LinePlot) -> Result<Vec<u8>, String> {
     let xs = plot
@@ -765,35 +821,17 @@ pub fn line_png(plot: &LinePlot) -> Result<Vec<u8>, String> {
     };
     let (y0, y1) = padded(span_of(ys).unwrap_or((0.0, 1.0)));
     let picture = render(plot.width, plot.height, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(&plot.title, (FAMILY, 18))
-            .margin(MARGIN)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS + 10)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(fail)?;
-        let x_fmt = |v: &f64| tick_label(*v, x1 - x0);
-        let y_fmt = |v: &f64| tick_label(*v, y1 - y0);
-        chart
-            .configure_mesh()
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .x_desc(plot.x_label.as_str())
-            .y_desc(plot.y_label.as_str())
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .label_style((FAMILY, 13))
-            .axis_desc_style((FAMILY, 15))
-            .draw()
-            .map_err(fail)?;
+        let frame = ChartFrame {
+            caption: &plot.title,
+            caption_size: 18,
+            x: (x0, x1),
+            y: (y0, y1),
+            x_label: &plot.x_label,
+            y_label: &plot.y_label,
+        };
+        let mut chart = framed_chart(root, &frame)?;
         if !has_data {
-            let (w, h) = root.dim_in_pixel();
-            root.draw(&Text::new(
-                "no data yet",
-                (w as i32 / 2 - 50, h as i32 / 2),
-                (FAMILY, 20).into_font().color(&RGBColor(120, 120, 120)),
-            ))
-            .map_err(fail)?;
+            no_data_yet(root)?;
         }
         for (k, series) in plot.series.iter().enumerate() {
             let colour = LINE_COLOURS[k % LINE_COLOURS.len()];

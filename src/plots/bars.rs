@@ -5,7 +5,7 @@
 use plotters::prelude::*;
 
 use super::{
-    fail, padded, render, span_of, tick_label, FAMILY, LINE_COLOURS, MARGIN, X_LABELS, Y_LABELS,
+    fail, framed_chart, no_data_yet, padded, render, span_of, ChartFrame, FAMILY, LINE_COLOURS,
 };
 
 /// One point: its value and the half-width of its error bar, if it has one.
@@ -72,36 +72,17 @@ pub fn bar_png(plot: &BarPlot) -> Result<Vec<u8>, String> {
     });
     let (y0, y1) = padded(span_of(ys).unwrap_or((0.0, 1.0)));
     let picture = render(plot.width, plot.height, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(&plot.title, (FAMILY, 17))
-            .margin(MARGIN)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS + 10)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(fail)?;
-        let x_fmt = |v: &f64| tick_label(*v, x1 - x0);
-        let y_fmt = |v: &f64| tick_label(*v, y1 - y0);
-        chart
-            .configure_mesh()
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .x_desc(plot.x_label.as_str())
-            .y_desc(plot.y_label.as_str())
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .label_style((FAMILY, 13))
-            .axis_desc_style((FAMILY, 15))
-            .draw()
-            .map_err(fail)?;
+        let frame = ChartFrame {
+            caption: &plot.title,
+            caption_size: 17,
+            x: (x0, x1),
+            y: (y0, y1),
+            x_label: &plot.x_label,
+            y_label: &plot.y_label,
+        };
+        let mut chart = framed_chart(root, &frame)?;
         if !has_data {
-            let (w, h) = root.dim_in_pixel();
-            root.draw(&Text::new(
-                "no data yet",
-                (w as i32 / 2 - 50, h as i32 / 2),
-                (FAMILY, 20).into_font().color(&RGBColor(120, 120, 120)),
-            ))
-            .map_err(fail)?;
-            return Ok(());
+            return no_data_yet(root);
         }
         let cap = 0.012 * (x1 - x0);
         for (k, series) in plot.series.iter().enumerate() {

@@ -8,7 +8,8 @@ use plotters::prelude::*;
 
 use super::bars::error_bar;
 use super::{
-    fail, padded, render, span_of, tick_label, FAMILY, LINE_COLOURS, MARGIN, X_LABELS, Y_LABELS,
+    fail, framed_chart, no_data_yet, padded, render, span_of, tick_label, ChartFrame, FAMILY,
+    LINE_COLOURS,
 };
 use crate::studies::MetricResult;
 use jetsph_core::convergence::Convergence;
@@ -115,36 +116,19 @@ pub fn study_png(
         _ => "finest level ± GCI (Fs = 1.25)",
     };
 
+    let y_label = format!("{}{unit}", result.metric);
     let picture = render(width, height, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(&caption, (FAMILY, 17))
-            .margin(MARGIN)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS + 10)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(fail)?;
-        let x_fmt = |v: &f64| tick_label(*v, x1 - x0);
-        let y_fmt = |v: &f64| tick_label(*v, y1 - y0);
-        chart
-            .configure_mesh()
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .x_desc("particle spacing h (mm)")
-            .y_desc(format!("{}{unit}", result.metric))
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .label_style((FAMILY, 13))
-            .axis_desc_style((FAMILY, 15))
-            .draw()
-            .map_err(fail)?;
+        let frame = ChartFrame {
+            caption: &caption,
+            caption_size: 17,
+            x: (x0, x1),
+            y: (y0, y1),
+            x_label: "particle spacing h (mm)",
+            y_label: &y_label,
+        };
+        let mut chart = framed_chart(root, &frame)?;
         if points.is_empty() {
-            let (w, h) = root.dim_in_pixel();
-            root.draw(&Text::new(
-                "no data yet",
-                (w as i32 / 2 - 50, h as i32 / 2),
-                (FAMILY, 20).into_font().color(&RGBColor(120, 120, 120)),
-            ))
-            .map_err(fail)?;
+            no_data_yet(root)?;
         }
         let [levels_colour, curve_colour, bar_colour, ..] = LINE_COLOURS;
         let cap = 0.012 * (x1 - x0);
