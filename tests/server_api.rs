@@ -420,3 +420,57 @@ async fn etags_answer_304_and_saved_cases_page_newest_first(db: Db) {
         .await
         .expect("cancel");
 }
+
+/// Every response carries a request id (the client's own when it sent a sane one), and
+/// `/metrics` counts requests by route template, with the queue by status.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn responses_carry_request_ids_and_metrics_count_them_by_route() {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let server = Server::start(dir.path(), &[]);
+    let client = client();
+    let request_id = |response: &reqwest::Response| {
+        response
+            .headers()
+            .get("x-request-id")
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or_default()
+            .to_string()
+    };
+    let echoed = client
+        .get(server.url("/healthz"))
+        .header("x-request-id", "trace-abc.123")
+        .send()
+        .await
+        .expect("GET");
+    assert_eq!(request_id(&echoed), "trace-abc.123");
+    let replaced = client
+        .get(server.url("/v1/jobs/no-such-job"))
+        .header("x-request-id", "not a sane id")
+        .send()
+        .await
+        .expect("GET");
+    assert_eq!(replaced.status().as_u16(), 404);
+    let id = request_id(&replaced);
+    assert!(uuid::Uuid::parse_str(&id).is_ok(), "{id:?}");
+    let response = client
+        .get(server.url("/metrics"))
+        .send()
+        .await
+        .expect("GET /metrics");
+    assert!(response
+        .headers()
+        .get("content-type")
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|t| t.starts_with("text/plain; version=0.0.4")));
+    let text = response.text().await.expect("text");
+    for wanted in [
+        "jetsph_http_request_duration_seconds_count{method=\"GET\",route=\"/v1/jobs/{id}\",status=\"404\"} 1",
+        "jetsph_http_request_duration_seconds_count{method=\"GET\",route=\"/healthz\",status=\"200\"} 1",
+        "jetsph_jobs{status=\"queued\"} 0",
+        "jetsph_node_workers{node=\"jetsph-",
+        "# TYPE jetsph_claim_duration_seconds histogram",
+        "jetsph_claim_duration_seconds_count ",
+    ] {
+        assert!(text.contains(wanted), "no {wanted:?} in\n{text}");
+    }
+}
