@@ -4,7 +4,7 @@ info:
   version: 0.1.0
   summary: Simulation as a service for liquid jets hitting walls (weakly compressible SPH).
   description: |
-    Submit a case (the format of `shared/case-format.md`), and the server queues it as a job,
+    Submit a case (the format of `docs/case-format.md`, as a JSON Schema at `GET /v1/schema/case`), and the server queues it as a job,
     runs it, stores its summary metrics, gauge time series and particle frames, and streams
     its progress over a WebSocket.
 
@@ -47,10 +47,12 @@ paths:
       summary: Check a case without running it.
       description: |
         The body is the case itself, so error paths are the case's own (`inlets[0].speed`).
-        The estimate uses the Courant step `dt = cfl * h / (c0 + max inlet or block speed)`,
-        `steps = ceil(end / dt)`, and a measured throughput in fluid particle updates per
-        second per thread (5.0e6 in 2D, 1.7e6 in 3D, measured on the 2-core build machine with
-        the dam-break benchmarks and the example jets).
+        `warnings` lists what the physical checks find probably wrong (a Mach number above
+        0.1, a nozzle fewer than 4 particles across, millimetres typed as metres); the case
+        still runs. The estimate is the core's (`jetsph_core::estimate`): particles from the
+        fill and what the nozzles feed, steps from the solver's own step rule at the fastest
+        expected speed, and wall time from the solver's rate measured by this server process
+        (once per dimension, integrator and thread count) on the default threads per job.
       requestBody:
         required: true
         content:
@@ -129,6 +131,28 @@ paths:
               schema: { $ref: "#/components/schemas/SavedCase" }
         "304": { $ref: "#/components/responses/NotModified" }
         "404": { $ref: "#/components/responses/NotFound" }
+  /v1/schema/case:
+    get:
+      operationId: getCaseSchema
+      tags: [cases]
+      summary: The case format as a JSON Schema (draft 2020-12).
+      description: |
+        Generated from the parser's field table, the same as `docs/case.schema.json` (which
+        `#/components/schemas/Case` references): every field with its unit, default and range
+        in its description, unknown fields, types, ranges and vector lengths refused. What needs
+        two fields or arithmetic (min < max, indices, the physical checks) is left to
+        `POST /v1/cases/validate`.
+      parameters:
+        - $ref: "#/components/parameters/IfNoneMatch"
+      responses:
+        "200":
+          description: The schema.
+          headers:
+            ETag: { $ref: "#/components/headers/ETag" }
+          content:
+            application/json:
+              schema: { type: object }
+        "304": { $ref: "#/components/responses/NotModified" }
   /v1/jobs:
     post:
       operationId: createJob
@@ -138,7 +162,14 @@ paths:
         Give the case inline (`case`), as a saved case (`case_id`), or as a template or preset
         with its parameters (`template`, `parameters`; see `GET /v1/templates`), which the job
         stores expanded. Errors inside an inline case have paths under `case.`
-        (`case.inlets[0].speed`), errors in template parameters under `parameters.`. With an `Idempotency-Key`, a
+        (`case.inlets[0].speed`), errors in template parameters under `parameters.`. A body
+        that is a case itself, without the `{"case": ...}` wrapper, gets one error saying so.
+        The 202 carries the physical checks' `warnings` (at their paths in the request), the
+        `estimate`, and for a template what it expanded to (`template`: the parameters as
+        used, the particle spacing, the simulated time and averaging window). A job estimated
+        to run longer than its wall-time limit is refused with a 422 at `max_wall_seconds`
+        when the request gave it, else at the field that sets its cost
+        (`case.particle_spacing`, `parameters.particles_across`, `case_id`). With an `Idempotency-Key`, a
         retried submission with the same body returns the first job (header
         `Idempotent-Replayed: true`); the same key with another body is a 422.
       parameters:
@@ -454,12 +485,18 @@ paths:
       description: |
         The body is the parameters object (`{}` for the defaults); for a preset, the given
         parameters replace the preset's, and `null` restores a template default. Errors have
-        paths under `parameters.` (`parameters.froude: must be > 0`).
+        paths under `parameters.` (`parameters.froude: must be > 0`). The default resolution,
+        4 particles across the nozzle, is a cheap first try; the seed paper uses 10. With
+        `detail=true` the case comes wrapped with the parameters as used, the resolution, the
+        simulated time and averaging window, the warnings and the estimate.
       parameters:
         - name: name
           in: path
           required: true
           schema: { type: string }
+        - name: detail
+          in: query
+          schema: { type: boolean, default: false }
       requestBody:
         required: true
         content:
@@ -467,10 +504,13 @@ paths:
             schema: { $ref: "#/components/schemas/TemplateParameters" }
       responses:
         "200":
-          description: The defaults-filled case.
+          description: The defaults-filled case (with `detail=true`, a TemplateExpansion).
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/Case" }
+              schema:
+                oneOf:
+                  - $ref: "#/components/schemas/Case"
+                  - $ref: "#/components/schemas/TemplateExpansion"
         "400": { $ref: "#/components/responses/BadRequest" }
         "404": { $ref: "#/components/responses/NotFound" }
         "422": { $ref: "#/components/responses/Invalid" }
@@ -484,8 +524,14 @@ paths:
         `parameter`, a template parameter name or a JSON path into the expanded case
         (`fluid.sound_speed`, `inlets[0].speed`), over `values`. Every value's case is
         validated first; a bad one is a 422 with its path (`values[2]: fluid.sound_speed: must
-        be > 0`) and nothing is queued. Otherwise all jobs are queued in one transaction,
-        tagged `sweep:<id>` besides `tags`.
+        be > 0`) and nothing is queued, as is a value estimated to run longer than the jobs'
+        wall-time limit. Otherwise all jobs are queued in one transaction, tagged
+        `sweep:<id>` besides `tags`. The 201 gives each row its `estimate` and lists the
+        physical checks' warnings (`values[i]`, or `values` for one every value shares).
+        A template's `duration` counts nozzle times, so a sweep over `froude` changes the
+        simulated time from row to row (each row states its `simulated_seconds` and
+        `averaging_window`, and `warnings` says so); `parameters.duration_seconds` holds it
+        fixed in seconds.
       requestBody:
         required: true
         content:
@@ -498,7 +544,7 @@ paths:
             Location: { $ref: "#/components/headers/Location" }
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/Sweep" }
+              schema: { $ref: "#/components/schemas/SweepDetail" }
         "400": { $ref: "#/components/responses/BadRequest" }
         "413": { $ref: "#/components/responses/TooLarge" }
         "422": { $ref: "#/components/responses/Invalid" }
@@ -670,7 +716,8 @@ components:
                 invalid_json, unreadable_body, invalid_query, invalid_path, invalid_cursor,
                 invalid_idempotency_key, websocket_required (400); not_found, route_not_found
                 (404); method_not_allowed (405); conflict (409); payload_too_large (413);
-                invalid_case, invalid_request, idempotency_key_reused (422); queue_full (429);
+                invalid_case, invalid_request, invalid_parameters, invalid_sweep,
+                invalid_query, unknown_metric, idempotency_key_reused (422); queue_full (429);
                 internal (500).
             message: { type: string }
             details:
@@ -682,31 +729,70 @@ components:
                   path: { type: string, example: "case.inlets[0].direction" }
                   reason: { type: string, example: "must be a non-zero vector" }
     Case:
+      description: |
+        A case definition, version 1: `docs/case-format.md` describes every field, and
+        `GET /v1/schema/case` serves this schema.
+      $ref: "../docs/case.schema.json"
+    Warning:
       type: object
-      description: A case definition, version 1 (see shared/case-format.md).
-      required: [name, dimensions, fluid, particle_spacing, domain, time]
+      description: A physical check's finding; the case still runs.
+      required: [path, reason]
       properties:
-        name: { type: string }
-        dimensions: { type: integer, enum: [2, 3] }
-      additionalProperties: true
+        path: { type: string, example: "case.inlets[0].width" }
+        reason: { type: string }
     Estimate:
       type: object
+      description: What a run is expected to cost (`jetsph_core::estimate::Estimate`).
+      required: [dimensions, particles, steps, fluid_particle_updates, threads, rate, wall_seconds]
       properties:
-        particles: { type: integer }
-        dt: { type: number }
-        steps: { type: integer }
-        force_evaluations_per_step: { type: integer }
-        particle_updates: { type: number }
+        dimensions: { type: integer }
+        particles:
+          type: object
+          properties:
+            initial: { type: integer, description: "Placed by the fluid blocks at t = 0." }
+            fed: { type: integer, description: "Created by the nozzles over the run." }
+            peak: { type: integer, description: "The most fluid particles held at once." }
+            mean: { type: number, description: "Averaged over the simulated time." }
+        steps:
+          type: object
+          properties:
+            max_speed: { type: number, description: "Fastest expected speed, m/s." }
+            dt: { type: number, description: "The solver's step at that speed, s." }
+            steps: { type: integer }
+            evaluations_per_step: { type: integer }
+        fluid_particle_updates: { type: number }
         threads: { type: integer }
-        updates_per_thread_second: { type: number }
-        expected_wall_seconds: { type: number }
+        rate:
+          type: object
+          description: The solver's rate as measured by this server process.
+          properties:
+            seconds_per_evaluation: { type: number }
+            seconds_per_update: { type: number }
+            smoothing_ratio: { type: number }
+            measured_in_seconds: { type: number }
+        wall_seconds: { type: number, description: "Expected wall time of the stepping, s." }
+    TemplateExpansion:
+      type: object
+      properties:
+        template: { type: string }
+        parameters: { type: object, description: "Every parameter as used, derived ones as derived." }
+        particle_spacing: { type: number, description: "nozzle size / particles_across, m." }
+        simulated_seconds: { type: number }
+        averaging_window:
+          type: array
+          items: { type: number }
+          description: "[from, to], s: what the summary max and mean cover (the second half)."
+        warnings: { type: array, items: { $ref: "#/components/schemas/Warning" } }
+        estimate: { $ref: "#/components/schemas/Estimate" }
+        case: { $ref: "#/components/schemas/Case" }
     Validation:
       type: object
-      required: [valid, name, dimensions, estimate, case]
+      required: [valid, name, dimensions, warnings, estimate, case]
       properties:
         valid: { const: true }
         name: { type: string }
         dimensions: { type: integer }
+        warnings: { type: array, items: { $ref: "#/components/schemas/Warning" } }
         estimate: { $ref: "#/components/schemas/Estimate" }
         case: { $ref: "#/components/schemas/Case" }
     SavedCase:
@@ -756,6 +842,7 @@ components:
         distance: { type: number, exclusiveMinimum: 0.5 }
         particles_across: { type: integer, minimum: 2, maximum: 1000 }
         duration: { type: number, exclusiveMinimum: 0 }
+        duration_seconds: { type: [number, "null"], exclusiveMinimum: 0, description: "Replaces duration." }
         fluid:
           type: [object, "null"]
           properties:
@@ -809,6 +896,7 @@ components:
             parameters: { type: object, description: "The base template parameters (template sweeps)." }
             case: { type: object, description: "The defaults-filled base case (case sweeps)." }
             metrics: { type: array, items: { type: string }, description: "Every `gauge.stat` name." }
+            warnings: { type: array, items: { $ref: "#/components/schemas/Warning" } }
             rows:
               type: array
               items:
@@ -820,6 +908,9 @@ components:
                   status: { type: string }
                   progress: { type: [number, "null"] }
                   wall_seconds: { type: [number, "null"] }
+                  simulated_seconds: { type: [number, "null"] }
+                  averaging_window: { type: [array, "null"], items: { type: number } }
+                  estimate: { $ref: "#/components/schemas/Estimate", description: "In the 201 only." }
                   error: { type: [string, "null"] }
                   metrics: { type: object, additionalProperties: { type: [number, "null"] } }
     JobStatus:
@@ -865,6 +956,18 @@ components:
               type: [object, "null"]
               description: The run's summary.json (status, counters, gauge statistics, frames).
             gauge_columns: { type: array, items: { type: string } }
+            estimate:
+              description: The frozen case's estimate on the job's threads (null if today's limits refuse it).
+              oneOf:
+                - $ref: "#/components/schemas/Estimate"
+                - type: "null"
+            warnings:
+              type: array
+              items: { $ref: "#/components/schemas/Warning" }
+              description: In the 202 only.
+            template:
+              $ref: "#/components/schemas/TemplateExpansion"
+              description: In the 202 of a template submission only.
             events:
               type: array
               items:

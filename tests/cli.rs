@@ -190,6 +190,20 @@ fn newcomer_mistakes_get_a_status_a_path_and_a_fix() {
             says: vec!["case: this is a request body ({\"case\": ...}), not a case"],
         },
         Row {
+            mistake: "a template request saved as the case file",
+            text: Some(json!({ "template": "plane_jet", "parameters": { "froude": 3 } }).to_string()),
+            args: &[],
+            status: 2,
+            says: vec!["template: this is a template request", "expand it first"],
+        },
+        Row {
+            mistake: "a case file with a truncated end",
+            text: Some("{\"name\": \"x\", \"fluid\": {".into()),
+            args: &[],
+            status: 2,
+            says: vec!["not valid JSON (the text ends early"],
+        },
+        Row {
             mistake: "a jet faster than sound",
             text: Some(edit(&|v| v["inlets"][0]["speed"] = json!(30.0))),
             args: &[],

@@ -267,7 +267,7 @@ async fn etags_answer_304_and_saved_cases_page_newest_first() {
     let server = Server::start(dir.path(), &[]);
     let client = client();
 
-    // Validation: an estimate from the Courant condition.
+    // Validation: no warnings for a shared example, and the core's estimate.
     let validation = {
         let response = client
             .post(server.url("/v1/cases/validate"))
@@ -280,17 +280,14 @@ async fn etags_answer_304_and_saved_cases_page_newest_first() {
     };
     let estimate = &validation["estimate"];
     assert_eq!(validation["valid"], true);
-    assert!(
-        estimate["particles"].as_u64().is_some_and(|p| p > 0),
-        "{validation}"
-    );
-    // dt = 0.25 * 1.3 * 0.0025 / (25 + 2) and 0.15 s of it.
-    let dt = estimate["dt"].as_f64().expect("dt");
-    assert!((dt - 0.25 * 1.3 * 0.0025 / 27.0).abs() < 1e-12, "{dt}");
-    assert_eq!(estimate["steps"].as_u64(), Some((0.15 / dt).ceil() as u64));
-    assert!(estimate["expected_wall_seconds"]
-        .as_f64()
-        .is_some_and(|s| s > 0.0));
+    assert_eq!(validation["warnings"], json!([]), "{validation}");
+    // The smoke jet's nozzle feeds all of its 480 particles within the run.
+    assert_eq!(estimate["particles"]["peak"], 480, "{validation}");
+    assert_eq!(estimate["threads"], 1, "{validation}");
+    let dt = estimate["steps"]["dt"].as_f64().expect("dt");
+    let steps = estimate["steps"]["steps"].as_f64().expect("steps");
+    assert!(steps >= 0.15 / dt, "{validation}");
+    assert!(estimate["wall_seconds"].as_f64().is_some_and(|s| s > 0.0));
 
     // Saved cases: three, then pages of two, newest first.
     let mut ids = Vec::new();

@@ -495,7 +495,7 @@ async fn a_sweep_queues_its_jobs_tabulates_them_and_plots_a_metric() {
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 4, "{csv}");
     assert!(
-        lines[0].starts_with("index,froude,job_id,status,wall_seconds,fountain.last,fountain.max"),
+        lines[0].starts_with("index,froude,job_id,status,wall_seconds,simulated_seconds,averaging_from,averaging_to,fountain.last,fountain.max"),
         "{csv}"
     );
     assert!(lines[2].starts_with("1,6.386,"), "{csv}");
@@ -531,7 +531,7 @@ async fn a_sweep_queues_its_jobs_tabulates_them_and_plots_a_metric() {
         &server,
         &format!("/v1/sweeps/{id}/plot.png"),
         422,
-        "unknown_metric",
+        "invalid_query",
     )
     .await;
 
@@ -551,7 +551,7 @@ async fn cancelling_a_sweep_cancels_its_jobs() {
         &client,
         &server,
         "/v1/sweeps",
-        &json!({ "case": long_case(30.0), "parameter": "fluid.sound_speed", "values": [20, 25, 30] }),
+        &json!({ "case": long_case(3.0), "parameter": "fluid.sound_speed", "values": [20, 25, 30] }),
     )
     .await;
     assert_eq!(response.status().as_u16(), 201);

@@ -7,14 +7,16 @@ use axum::extract::State;
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
+use jetsph_core::estimate::Estimate;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
 use super::extract::{ApiPath, ApiQuery, JsonBody};
 use super::http::{json_with_etag, page_params, split_page};
-use crate::server::error::ApiError;
-use crate::server::services::cases::{invalid_case, parse_case, save_case};
-use crate::server::services::estimate::{estimate, Estimate};
+
+use crate::server::error::{ApiError, Detail};
+use crate::server::services::cases::{check_case, invalid_case, save_case};
+use crate::server::services::estimate::estimate_case;
 use crate::server::state::AppState;
 use crate::server::store::CaseRow;
 use crate::server::time::rfc3339_ms;
@@ -24,22 +26,27 @@ struct Validation {
     valid: bool,
     name: String,
     dimensions: usize,
+    /// The physical checks' warnings: probably wrong, but the case runs.
+    warnings: Vec<Detail>,
+    /// What a job would cost on the server's default threads per job.
     estimate: Estimate,
     /// The case with every default filled in: what a job would run.
     case: Value,
 }
 
-/// `POST /v1/cases/validate`: 200 with an estimate, or 422 with every error.
+/// `POST /v1/cases/validate`: 200 with the warnings and an estimate, or 422 with every error.
 pub async fn validate(
     State(state): State<AppState>,
     JsonBody(body): JsonBody,
 ) -> Result<Json<Value>, ApiError> {
-    let case = parse_case(&body, state.settings(), "").map_err(invalid_case)?;
+    let (case, warnings) = check_case(&body, state.settings(), "").map_err(invalid_case)?;
+    let estimate = estimate_case(&case, state.settings().threads_per_job).await?;
     let validation = Validation {
         valid: true,
         name: case.name.clone(),
         dimensions: case.dimensions,
-        estimate: estimate(&case, state.settings().threads_per_job),
+        warnings,
+        estimate,
         case: case.to_value(),
     };
     Ok(Json(
@@ -69,13 +76,15 @@ pub async fn create(
     State(state): State<AppState>,
     JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
-    let case = parse_case(&body, state.settings(), "").map_err(invalid_case)?;
+    let (case, warnings) = check_case(&body, state.settings(), "").map_err(invalid_case)?;
     let row = save_case(&state, &case).await?;
     let location = format!("/v1/cases/{}", row.id);
+    let mut view = case_view(&row)?;
+    view["warnings"] = json!(warnings);
     Ok((
         StatusCode::CREATED,
         [(header::LOCATION, location)],
-        Json(case_view(&row)?),
+        Json(view),
     )
         .into_response())
 }

@@ -6,6 +6,7 @@ use axum::body::Bytes;
 use axum::extract::{FromRequest, FromRequestParts, Path, Query, Request};
 use axum::http::request::Parts;
 use axum::http::StatusCode;
+use jetsph_core::case::json_error_text;
 use serde::de::DeserializeOwned;
 
 use crate::server::error::ApiError;
@@ -36,10 +37,11 @@ impl FromRequest<AppState> for JsonBody {
                 "the request body is empty; it must be a JSON object",
             ));
         }
+        // "the request body is not valid JSON (a syntax error at line 4, column 1): ..."
         serde_json::from_slice(&bytes).map(JsonBody).map_err(|e| {
             ApiError::bad_request(
                 "invalid_json",
-                format!("the request body is not valid JSON: {e}"),
+                format!("the request body is {}", json_error_text(&e)),
             )
         })
     }

@@ -13,9 +13,10 @@ use serde_json::{json, Value};
 use super::extract::{ApiPath, ApiQuery, JsonBody};
 use super::http::{fnv1a64, json_with_etag, page_params, split_page};
 use crate::server::error::ApiError;
+use crate::server::services::cases::check_case;
 use crate::server::services::jobs::{cancel_job, delete_job, find_job, job_detail};
 use crate::server::services::submission::{
-    job_request, job_with_key, submit_job, Idempotency, Submitted,
+    job_request, job_with_key, submit_job, Idempotency, JobRequest, Submitted,
 };
 use crate::server::settings::Settings;
 use crate::server::state::AppState;
@@ -98,6 +99,7 @@ async fn detail_view(state: &AppState, row: &JobRow) -> Result<Value, ApiError> 
         None => Value::Null,
     };
     view["gauge_columns"] = json!(detail.documents.gauge_columns);
+    view["estimate"] = json!(detail.estimate);
     view["events"] = detail
         .events
         .iter()
@@ -128,6 +130,22 @@ fn accepted(view: Value, id: &str, replayed: bool) -> Response {
     response
 }
 
+/// The submission's answer: the job, with the physical checks' warnings at their paths in the
+/// request and, for a template, what it expanded to (the parameters as used, the resolution,
+/// the simulated time and the window the gauges' means cover).
+fn submitted_view(mut view: Value, request: &JobRequest) -> Value {
+    view["warnings"] = json!(request.warnings);
+    view["estimate"] = json!(request.estimate);
+    if let Some(expansion) = &request.expansion {
+        view["template"] = json!(expansion);
+        // Said once, at the top, with the rest of the request's.
+        if let Some(template) = view["template"].as_object_mut() {
+            template.remove("warnings");
+        }
+    }
+    view
+}
+
 /// Answers a retried submission with the job the first one created.
 async fn replay(state: &AppState, existing: &JobRow, digest: &str) -> Result<Response, ApiError> {
     if existing.request_digest.as_deref() != Some(digest) {
@@ -140,7 +158,11 @@ async fn replay(state: &AppState, existing: &JobRow, digest: &str) -> Result<Res
             Vec::new(),
         ));
     }
-    let view = detail_view(state, existing).await?;
+    let mut view = detail_view(state, existing).await?;
+    // The frozen case's warnings, at their paths in this answer's `case`.
+    view["warnings"] = json!(check_case(&view["case"], state.settings(), "case")
+        .map(|(_, warnings)| warnings)
+        .unwrap_or_default());
     Ok(accepted(view, &existing.id, true))
 }
 
@@ -165,7 +187,7 @@ pub async fn create(
     });
     match submit_job(&state, &request, idempotency).await? {
         Submitted::Queued(row) => {
-            let view = detail_view(&state, &row).await?;
+            let view = submitted_view(detail_view(&state, &row).await?, &request);
             Ok(accepted(view, &row.id, false))
         }
         Submitted::KeyTaken(existing) => replay(&state, &existing, &digest).await,

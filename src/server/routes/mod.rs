@@ -10,6 +10,7 @@ pub mod jobs;
 pub mod outputs;
 pub mod pictures;
 pub mod progress;
+pub mod schema;
 pub mod sweeps;
 pub mod templates;
 
@@ -61,6 +62,7 @@ pub fn routes() -> Vec<Route> {
         route(Method::POST, "/v1/cases", cases::create),
         route(Method::GET, "/v1/cases", cases::list),
         route(Method::GET, "/v1/cases/{id}", cases::get),
+        route(Method::GET, "/v1/schema/case", schema::case),
         route(Method::POST, "/v1/jobs", jobs::create),
         route(Method::GET, "/v1/jobs", jobs::list),
         route(Method::GET, "/v1/jobs/{id}", jobs::get),

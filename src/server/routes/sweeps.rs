@@ -1,6 +1,8 @@
 //! `/v1/sweeps`: queue one job per value of a parameter, and read back the table of values,
 //! job states and metrics (JSON or CSV). The plot is in [`super::pictures`].
 
+use std::collections::HashMap;
+
 use axum::extract::State;
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -12,7 +14,8 @@ use super::extract::{ApiPath, ApiQuery, JsonBody};
 use super::http::{csv_field, csv_response, json_with_etag, page_params, split_page};
 use crate::server::error::ApiError;
 use crate::server::services::sweeps::{
-    build, cancel_sweep, find_sweep, metric_names, overall_status, submit_sweep, value_text,
+    averaging_window, build, cancel_sweep, check_sweep, duration_warning, find_sweep, metric_names,
+    overall_status, simulated_seconds, submit_sweep, value_text,
 };
 use crate::server::state::AppState;
 use crate::server::store::{JobStatus, SweepEntry, SweepRow};
@@ -24,8 +27,18 @@ pub async fn create(
     JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
     let built = build(state.settings(), &body)?;
+    let checked = check_sweep(&state, &built).await?;
     let id = submit_sweep(&state, &built).await?;
-    let view = sweep_view(&state, &id).await?;
+    let mut view = sweep_view(&state, &id).await?;
+    // What only the submission knows: each value's estimate and the physical checks' warnings.
+    if let Some(rows) = view["rows"].as_array_mut() {
+        for (row, estimate) in rows.iter_mut().zip(&checked.estimates) {
+            row["estimate"] = json!(estimate);
+        }
+    }
+    if let Some(warnings) = view["warnings"].as_array_mut() {
+        warnings.extend(checked.warnings.iter().map(|w| json!(w)));
+    }
     let mut response = (StatusCode::CREATED, Json(view)).into_response();
     if let Ok(location) = HeaderValue::from_str(&format!("/v1/sweeps/{id}")) {
         response.headers_mut().insert(header::LOCATION, location);
@@ -68,11 +81,20 @@ fn summary_view(row: &SweepRow, entries: &[SweepEntry]) -> Value {
     })
 }
 
-/// The whole sweep: its base, and the table of values, jobs, states and metrics.
+/// The whole sweep: its base, and the table of values, jobs, states, simulated times, averaging
+/// windows and metrics; a warning when the rows' simulated times differ.
 async fn sweep_view(state: &AppState, id: &str) -> Result<Value, ApiError> {
     let row = find_sweep(state, id).await?;
     let entries = state.store().sweep_entries(id).await?;
+    let ends = simulated_seconds(state, id, entries.len()).await?;
     let mut view = summary_view(&row, &entries);
+    let known: Vec<f64> = entries
+        .iter()
+        .filter_map(|e| ends.get(&e.job_id).copied())
+        .collect();
+    view["warnings"] = json!(duration_warning(&row, &known)
+        .into_iter()
+        .collect::<Vec<_>>());
     let base: Value = serde_json::from_str(&row.base_json).map_err(ApiError::internal)?;
     if row.template.is_some() {
         view["parameters"] = base;
@@ -90,6 +112,8 @@ async fn sweep_view(state: &AppState, id: &str) -> Result<Value, ApiError> {
                 "status": e.status.map_or("deleted", JobStatus::as_str),
                 "progress": e.progress,
                 "wall_seconds": e.wall_seconds,
+                "simulated_seconds": ends.get(&e.job_id),
+                "averaging_window": ends.get(&e.job_id).map(|end| averaging_window(*end)),
                 "error": e.error,
                 "metrics": e.metrics,
             })
@@ -98,8 +122,9 @@ async fn sweep_view(state: &AppState, id: &str) -> Result<Value, ApiError> {
     Ok(view)
 }
 
-/// The table as CSV: index, the swept value, job, status, wall time, then every metric.
-fn sweep_csv(row: &SweepRow, entries: &[SweepEntry]) -> String {
+/// The table as CSV: index, the swept value, job, status, wall time, simulated time, the
+/// averaging window's start and end, then every metric.
+fn sweep_csv(row: &SweepRow, entries: &[SweepEntry], ends: &HashMap<String, f64>) -> String {
     let metrics = metric_names(entries);
     let mut csv = String::new();
     let mut header = vec![
@@ -108,6 +133,9 @@ fn sweep_csv(row: &SweepRow, entries: &[SweepEntry]) -> String {
         "job_id".into(),
         "status".into(),
         "wall_seconds".into(),
+        "simulated_seconds".into(),
+        "averaging_from".into(),
+        "averaging_to".into(),
     ];
     header.extend(metrics.iter().cloned());
     csv.push_str(
@@ -126,6 +154,11 @@ fn sweep_csv(row: &SweepRow, entries: &[SweepEntry]) -> String {
             e.status.map_or("deleted", JobStatus::as_str).to_string(),
             e.wall_seconds.map(|w| w.to_string()).unwrap_or_default(),
         ];
+        let end = ends.get(&e.job_id).copied();
+        let window = end.map(averaging_window);
+        for x in [end, window.map(|w| w[0]), window.map(|w| w[1])] {
+            fields.push(x.map(|x| x.to_string()).unwrap_or_default());
+        }
         for name in &metrics {
             fields.push(
                 e.metrics
@@ -159,7 +192,8 @@ pub async fn get(
         "csv" => {
             let row = find_sweep(&state, &id).await?;
             let entries = state.store().sweep_entries(&id).await?;
-            let csv = sweep_csv(&row, &entries);
+            let ends = simulated_seconds(&state, &id, entries.len()).await?;
+            let csv = sweep_csv(&row, &entries, &ends);
             Ok(csv_response(csv, &format!("sweep-{id}.csv")))
         }
         _ => Err(ApiError::bad_request(

@@ -6,13 +6,15 @@
 use axum::extract::State;
 use axum::Json;
 use jetsph_core::templates;
-use serde_json::Value;
+use serde::Deserialize;
+use serde_json::{json, Value};
 
-use super::extract::{ApiPath, JsonBody};
+use super::extract::{ApiPath, ApiQuery, JsonBody};
 use crate::server::error::ApiError;
 use crate::server::services::cases::{
-    expand_template, invalid_parameters, unknown_template, Expansion,
+    expand_template_detailed, invalid_parameters, unknown_template, Expansion,
 };
+use crate::server::services::estimate::estimate_case;
 use crate::server::state::AppState;
 
 /// `GET /v1/templates`: every template with its parameters and defaults, and every preset.
@@ -20,16 +22,36 @@ pub async fn list() -> Json<Value> {
     Json(templates::catalogue())
 }
 
-/// `POST /v1/templates/{name}/expand`: the body is the parameters object (`{}` for the
-/// defaults); 200 with the defaults-filled case a job would run.
+#[derive(Deserialize)]
+pub struct ExpandQuery {
+    detail: Option<bool>,
+}
+
+/// `POST /v1/templates/{name}/expand[?detail=true]`: the body is the parameters object (`{}`
+/// for the defaults); 200 with the defaults-filled case a job would run. With `detail=true`,
+/// the case comes wrapped with what it was built from: every parameter as used (the
+/// resolution `particles_across` among them), the particle spacing, the simulated time and
+/// averaging window, the physical checks' warnings and the estimate on the server's default
+/// threads per job.
 pub async fn expand(
     State(state): State<AppState>,
     ApiPath(name): ApiPath<String>,
+    ApiQuery(query): ApiQuery<ExpandQuery>,
     JsonBody(body): JsonBody,
 ) -> Result<Json<Value>, ApiError> {
-    match expand_template(state.settings(), &name, &body) {
-        Ok(case) => Ok(Json(case.to_value())),
-        Err(Expansion::Unknown(name)) => Err(ApiError::not_found(unknown_template(&name))),
-        Err(Expansion::Invalid(details)) => Err(invalid_parameters(details)),
+    let expansion = match expand_template_detailed(state.settings(), &name, &body) {
+        Ok(expansion) => expansion,
+        Err(Expansion::Unknown(name)) => return Err(ApiError::not_found(unknown_template(&name))),
+        Err(Expansion::Invalid(details)) => return Err(invalid_parameters(details)),
+    };
+    let case = expansion.case.to_value();
+    if !query.detail.unwrap_or(false) {
+        return Ok(Json(case));
     }
+    let estimate = estimate_case(&expansion.case, state.settings().threads_per_job).await?;
+    let mut view = json!(expansion);
+    view["template"] = json!(name);
+    view["estimate"] = json!(estimate);
+    view["case"] = case;
+    Ok(Json(view))
 }

@@ -6,8 +6,9 @@
 //! (`case.inlets[0].speed`), and template parameters keep the template's own paths
 //! (`parameters.froude`), which is also where they sit in a job or sweep submission.
 
+use jetsph_core::case::{count as counted, fields};
 use jetsph_core::templates::{self, TemplateError};
-use jetsph_core::{Case, CaseLimits};
+use jetsph_core::{Case, CaseLimits, FieldError};
 use serde_json::Value;
 
 use crate::server::error::{ApiError, Detail};
@@ -34,24 +35,42 @@ pub fn join_path(prefix: &str, path: &str) -> String {
     }
 }
 
+/// Core errors or warnings as details, each located under `prefix`.
+fn located(errors: Vec<FieldError>, prefix: &str) -> Vec<Detail> {
+    errors
+        .into_iter()
+        .map(|e| Detail::new(join_path(prefix, &e.path), e.reason))
+        .collect()
+}
+
 /// Parses and validates a case against this server's limits; every error, each located under
 /// `prefix`.
 pub fn parse_case(value: &Value, settings: &Settings, prefix: &str) -> Result<Case, Vec<Detail>> {
-    Case::from_value(value, &limits(settings)).map_err(|errors| {
-        errors
-            .0
-            .into_iter()
-            .map(|e| Detail::new(join_path(prefix, &e.path), e.reason))
-            .collect()
-    })
+    check_case(value, settings, prefix).map(|(case, _)| case)
+}
+
+/// [`parse_case`], keeping the physical checks' warnings (located under `prefix` too): what a
+/// probably wrong but runnable case comes back with.
+pub fn check_case(
+    value: &Value,
+    settings: &Settings,
+    prefix: &str,
+) -> Result<(Case, Vec<Detail>), Vec<Detail>> {
+    Case::check_value(value, &limits(settings))
+        .map(|checked| (checked.case, located(checked.warnings, prefix)))
+        .map_err(|errors| located(errors.0, prefix))
+}
+
+/// The physical checks' warnings of a case already parsed (a job's frozen case), under `prefix`.
+pub fn case_warnings(case: &Case, prefix: &str) -> Vec<Detail> {
+    located(case.warnings(), prefix)
 }
 
 pub fn invalid_case(details: Vec<Detail>) -> ApiError {
     let count = details.len();
-    let noun = if count == 1 { "error" } else { "errors" };
     ApiError::invalid(
         "invalid_case",
-        format!("the case has {count} {noun}; see details"),
+        format!("the case has {}; see details", counted(count, "error")),
         details,
     )
 }
@@ -74,11 +93,15 @@ impl Expansion {
     }
 }
 
-/// Why an unknown template name is refused.
+/// Why an unknown template name is refused, with the nearest name where one is near.
 pub fn unknown_template(name: &str) -> String {
+    let names = templates::names();
+    let meant = fields::nearest(name, &names)
+        .map(|n| format!("did you mean {n:?}? "))
+        .unwrap_or_default();
     format!(
-        "unknown template {name:?}; expected {}",
-        templates::names().join(", ")
+        "unknown template {name:?}; {meant}expected one of {}",
+        names.join(", ")
     )
 }
 
@@ -88,15 +111,20 @@ pub fn expand_template(
     name: &str,
     parameters: &Value,
 ) -> Result<Case, Expansion> {
-    templates::expand(name, parameters, &limits(settings)).map_err(|e| match e {
+    expand_template_detailed(settings, name, parameters).map(|expansion| expansion.case)
+}
+
+/// [`expand_template`], keeping what the expansion echoes back: the physical checks' warnings
+/// (at the parameters to change), every parameter as used, the resolution and the simulated
+/// time and averaging window.
+pub fn expand_template_detailed(
+    settings: &Settings,
+    name: &str,
+    parameters: &Value,
+) -> Result<templates::Expansion, Expansion> {
+    templates::expand_detailed(name, parameters, &limits(settings)).map_err(|e| match e {
         TemplateError::Unknown(name) => Expansion::Unknown(name),
-        TemplateError::Invalid(errors) => Expansion::Invalid(
-            errors
-                .0
-                .into_iter()
-                .map(|e| Detail::new(e.path, e.reason))
-                .collect(),
-        ),
+        TemplateError::Invalid(errors) => Expansion::Invalid(located(errors.0, "")),
     })
 }
 
@@ -104,7 +132,10 @@ pub fn invalid_parameters(details: Vec<Detail>) -> ApiError {
     let count = details.len();
     ApiError::invalid(
         "invalid_parameters",
-        format!("the template parameters have {count} problem(s); see details"),
+        format!(
+            "the template parameters have {}; see details",
+            counted(count, "problem")
+        ),
         details,
     )
 }

@@ -1,8 +1,12 @@
 //! A job's life after submission: finding it with what it recorded, cancelling it (which
 //! reaches a run in this process at once), deleting it with its files.
 
+use jetsph_core::estimate::Estimate;
+
 use crate::server::error::ApiError;
 use crate::server::runs::{ProgressEvent, StopReason};
+use crate::server::services::cases::parse_case;
+use crate::server::services::estimate::{estimate_case, job_threads};
 use crate::server::state::AppState;
 use crate::server::store::{JobDocuments, JobEvent, JobRow, JobStatus};
 use crate::server::time::now_ms;
@@ -41,14 +45,35 @@ pub struct JobDetail {
     pub queue_position: Option<i64>,
     pub documents: JobDocuments,
     pub events: Vec<JobEvent>,
+    /// What the frozen case is estimated to cost on the job's threads (`None` for a stored case
+    /// that today's limits refuse).
+    pub estimate: Option<Estimate>,
 }
 
 pub async fn job_detail(state: &AppState, row: &JobRow) -> Result<JobDetail, ApiError> {
+    let documents = job_documents(state, &row.id).await?;
+    let estimate = frozen_estimate(state, row, &documents.case_json).await?;
     Ok(JobDetail {
         queue_position: queue_position(state, row).await?,
-        documents: job_documents(state, &row.id).await?,
+        documents,
         events: state.store().job_events(&row.id).await?,
+        estimate,
     })
+}
+
+/// The estimate of a job's frozen case: the same the submission answered while this process
+/// runs (the rate is measured once per process), re-measured after a restart.
+async fn frozen_estimate(
+    state: &AppState,
+    row: &JobRow,
+    case_json: &str,
+) -> Result<Option<Estimate>, ApiError> {
+    let value: serde_json::Value = serde_json::from_str(case_json).map_err(ApiError::internal)?;
+    let Ok(case) = parse_case(&value, state.settings(), "") else {
+        return Ok(None);
+    };
+    let threads = job_threads(row.threads, state.settings());
+    Ok(Some(estimate_case(&case, threads).await?))
 }
 
 /// Cancels one job and returns its status afterwards (`None`: no such job). A queued job is

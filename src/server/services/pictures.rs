@@ -127,13 +127,26 @@ pub async fn sweep_plot(
     let row = find_sweep(state, id).await?;
     let entries = state.store().sweep_entries(id).await?;
     let known = metric_names(&entries);
+    if metric.is_empty() {
+        return Err(ApiError::invalid_query(
+            "metric",
+            format!(
+                "required: the summary metric to plot (?metric=gauge.stat), one of {}",
+                known.join(", ")
+            ),
+        ));
+    }
     if !known.iter().any(|m| m == metric) {
+        let names: Vec<&str> = known.iter().map(String::as_str).collect();
+        let meant = jetsph_core::case::fields::nearest(metric, &names)
+            .map(|m| format!("did you mean {m:?}? "))
+            .unwrap_or_default();
         return Err(ApiError::invalid(
             "unknown_metric",
             format!("sweep {id} has no metric {metric:?}"),
             vec![Detail::new(
                 "metric",
-                format!("expected one of {}", known.join(", ")),
+                format!("{meant}expected one of {}", known.join(", ")),
             )],
         ));
     }

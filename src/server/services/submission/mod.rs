@@ -6,6 +6,7 @@
 mod options;
 mod request;
 
+use jetsph_core::case::{count as counted, fields};
 use jetsph_core::Case;
 
 use crate::server::error::{ApiError, Detail};
@@ -30,8 +31,20 @@ pub fn invalid_request(details: Vec<Detail>, code: &'static str, what: &str) -> 
     let count = details.len();
     ApiError::invalid(
         code,
-        format!("{what} has {count} problem(s); see details"),
+        format!("{what} has {}; see details", counted(count, "problem")),
         details,
+    )
+}
+
+/// An unknown field of a request body, with the known name nearest to it where one is near
+/// (`max_wall_second`: did you mean `max_wall_seconds`?).
+pub fn unknown_field(key: &str, known: &[&str]) -> Detail {
+    let meant = fields::nearest(key, known)
+        .map(|name| format!("did you mean `{name}`? "))
+        .unwrap_or_default();
+    Detail::new(
+        key,
+        format!("unknown field; {meant}expected one of {}", known.join(", ")),
     )
 }
 

@@ -1,12 +1,16 @@
 //! A job request: its case (inline, saved, or a template with parameters) and its options.
 
+use jetsph_core::case::bare_case;
+use jetsph_core::estimate::Estimate;
+use jetsph_core::templates::Expansion;
 use jetsph_core::Case;
 use serde_json::{Map, Value};
 
-use super::invalid_request;
 use super::options::{parse_options, JobOptions};
+use super::{invalid_request, unknown_field};
 use crate::server::error::{ApiError, Detail};
-use crate::server::services::cases::{expand_template, parse_case};
+use crate::server::services::cases::{check_case, expand_template_detailed};
+use crate::server::services::estimate::{estimate_case, job_threads, over_limit};
 use crate::server::settings::Settings;
 use crate::server::state::AppState;
 
@@ -53,13 +57,7 @@ fn parse_submission(body: &Value, settings: &Settings, details: &mut Vec<Detail>
     };
     for key in fields.keys() {
         if !SUBMIT_FIELDS.contains(&key.as_str()) {
-            details.push(Detail::new(
-                key.clone(),
-                format!(
-                    "unknown field; expected one of {}",
-                    SUBMIT_FIELDS.join(", ")
-                ),
-            ));
+            details.push(unknown_field(key, &SUBMIT_FIELDS));
         }
     }
     let sources: Vec<&str> = ["case", "case_id", "template"]
@@ -122,23 +120,42 @@ fn template_source(fields: &Map<String, Value>) -> Result<CaseSource, Detail> {
     Ok(CaseSource::Template { name, parameters })
 }
 
-/// A job request, checked: the case to run (and the saved case it came from) and its options.
+/// A job request, checked: the case to run (and the saved case it came from), its options,
+/// what the physical checks warn about and what the run is estimated to cost.
 pub struct JobRequest {
     pub case: Case,
     pub case_id: Option<String>,
     pub options: JobOptions,
+    /// The physical checks' warnings, each at its path in the request (`case.inlets[0].width`,
+    /// `parameters.particles_across`).
+    pub warnings: Vec<Detail>,
+    /// For a template or preset: the parameters as used, the resolution and the simulated time.
+    pub expansion: Option<Expansion>,
+    pub estimate: Estimate,
 }
 
+/// A case built from a request, with its warnings and, for a template, its expansion.
+type Built = (Case, Vec<Detail>, Option<Expansion>);
+
 /// Reads a job request (`case`, `case_id` or `template` with `parameters`, and the options),
-/// looking up a saved case and expanding a template; every problem, each with its path.
+/// looking up a saved case and expanding a template; every problem, each with its path. A case
+/// estimated to run longer than the job's wall-time limit is refused.
 pub async fn job_request(state: &AppState, body: &Value) -> Result<JobRequest, ApiError> {
     let settings = state.settings();
+    if let Some(hint) = bare_case(body) {
+        // One hint, not an "unknown field" for each of the case's own fields.
+        return Err(invalid_request(
+            vec![Detail::new(hint.path, hint.reason)],
+            "invalid_request",
+            "the job request",
+        ));
+    }
     let mut details = Vec::new();
     let submission = parse_submission(body, settings, &mut details);
     let mut case_id = None;
-    let case = match &submission.case {
-        Some(CaseSource::Inline(value)) => match parse_case(value, settings, "case") {
-            Ok(case) => Some(case),
+    let built: Option<Built> = match &submission.case {
+        Some(CaseSource::Inline(value)) => match check_case(value, settings, "case") {
+            Ok((case, warnings)) => Some((case, warnings, None)),
             Err(errors) => {
                 details.extend(errors);
                 None
@@ -151,8 +168,8 @@ pub async fn job_request(state: &AppState, body: &Value) -> Result<JobRequest, A
                 let stored: Value =
                     serde_json::from_str(saved.case_json.as_deref().unwrap_or("null"))
                         .map_err(ApiError::internal)?;
-                match parse_case(&stored, settings, "case") {
-                    Ok(case) => Some(case),
+                match check_case(&stored, settings, "case") {
+                    Ok((case, warnings)) => Some((case, warnings, None)),
                     Err(errors) => {
                         details.extend(errors);
                         None
@@ -168,8 +185,16 @@ pub async fn job_request(state: &AppState, body: &Value) -> Result<JobRequest, A
             }
         },
         Some(CaseSource::Template { name, parameters }) => {
-            match expand_template(settings, name, parameters) {
-                Ok(case) => Some(case),
+            match expand_template_detailed(settings, name, parameters) {
+                Ok(expansion) => Some((
+                    expansion.case.clone(),
+                    expansion
+                        .warnings
+                        .iter()
+                        .map(|w| Detail::new(w.path.clone(), w.reason.clone()))
+                        .collect(),
+                    Some(expansion),
+                )),
                 Err(failure) => {
                     details.extend(failure.into_details("template"));
                     None
@@ -178,17 +203,55 @@ pub async fn job_request(state: &AppState, body: &Value) -> Result<JobRequest, A
         }
         None => None,
     };
-    match case {
-        Some(case) if details.is_empty() => Ok(JobRequest {
-            case,
-            case_id,
-            options: submission.options,
-        }),
-        _ => Err(invalid_request(
+    let Some((case, warnings, expansion)) = built.filter(|_| details.is_empty()) else {
+        return Err(invalid_request(
             details,
             "invalid_request",
             "the job request",
-        )),
+        ));
+    };
+    let threads = job_threads(submission.options.threads, settings);
+    let estimate = estimate_case(&case, threads).await?;
+    let limit = submission.options.max_wall_seconds;
+    let path = limit_path(body, submission.case.as_ref());
+    if let Some(mut refusal) = over_limit(&estimate, limit, path) {
+        if matches!(submission.case, Some(CaseSource::Template { .. })) {
+            refusal.reason.push_str(
+                "; for a template, fewer parameters.particles_across or a shorter duration",
+            );
+        }
+        if limit < settings.max_wall_seconds {
+            refusal.reason.push_str(&format!(
+                "; or raise max_wall_seconds (this server allows up to {} s)",
+                settings.max_wall_seconds
+            ));
+        }
+        return Err(invalid_request(
+            vec![refusal],
+            "invalid_request",
+            "the job request",
+        ));
+    }
+    Ok(JobRequest {
+        case,
+        case_id,
+        options: submission.options,
+        warnings,
+        expansion,
+        estimate,
+    })
+}
+
+/// Where a refusal for running too long points: the request's own `max_wall_seconds`, or the
+/// field that sets the case's cost (its spacing, a template's particles across, the saved case).
+fn limit_path(body: &Value, source: Option<&CaseSource>) -> &'static str {
+    if body.get("max_wall_seconds").is_some() {
+        return "max_wall_seconds";
+    }
+    match source {
+        Some(CaseSource::Template { .. }) => "parameters.particles_across",
+        Some(CaseSource::Saved(_)) => "case_id",
+        _ => "case.particle_spacing",
     }
 }
 

@@ -1,13 +1,18 @@
 //! A sweep request read and checked, with every value's case built and validated before
 //! anything is queued.
 
+use jetsph_core::case::bare_case;
 use jetsph_core::{templates as core_templates, Case};
 use serde_json::{Map, Value};
 
 use crate::server::error::{ApiError, Detail};
 use crate::server::services::case_paths::{parse_path, set_path, Step};
-use crate::server::services::cases::{expand_template, parse_case};
-use crate::server::services::submission::{invalid_request, parse_options, JobOptions, MAX_TAGS};
+use crate::server::services::cases::{
+    check_case, expand_template, expand_template_detailed, parse_case,
+};
+use crate::server::services::submission::{
+    invalid_request, parse_options, unknown_field, JobOptions, MAX_TAGS,
+};
 use crate::server::settings::Settings;
 
 const SWEEP_FIELDS: [&str; 9] = [
@@ -55,6 +60,9 @@ pub struct Built {
     pub parameter: String,
     pub values: Vec<Value>,
     pub cases: Vec<Case>,
+    /// The physical checks' warnings of each value's case: a template's at the parameters to
+    /// change (`parameters.particles_across`), a case's at its own paths (`inlets[0].width`).
+    pub warnings: Vec<Vec<Detail>>,
     pub options: JobOptions,
 }
 
@@ -67,12 +75,16 @@ pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
             "must be a JSON object such as {\"template\": ..., \"parameter\": ..., \"values\": [...]}",
         )]));
     };
+    if let Some(hint) = bare_case(body) {
+        // One hint, not an "unknown field" for each of the case's own fields.
+        return Err(invalid_sweep(vec![Detail::new(
+            hint.path,
+            format!("{}; a sweep also needs parameter and values", hint.reason),
+        )]));
+    }
     for key in fields.keys() {
         if !SWEEP_FIELDS.contains(&key.as_str()) {
-            details.push(Detail::new(
-                key.clone(),
-                format!("unknown field; expected one of {}", SWEEP_FIELDS.join(", ")),
-            ));
+            details.push(unknown_field(key, &SWEEP_FIELDS));
         }
     }
     let options = parse_options(fields, settings, &mut details);
@@ -240,6 +252,7 @@ pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
     }
 
     let mut cases = Vec::with_capacity(values.len());
+    let mut warnings = Vec::with_capacity(values.len());
     for (i, value) in values.iter().enumerate() {
         let at = format!("values[{i}]");
         let built = match &base {
@@ -251,7 +264,15 @@ pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
                 let mut parameters = parameters.clone();
                 // The template's own paths start with `parameters`; these are relative to it.
                 match set_path(&mut parameters, steps, value.clone()) {
-                    Ok(()) => expand_template(settings, template, &parameters)
+                    Ok(()) => expand_template_detailed(settings, template, &parameters)
+                        .map(|expansion| {
+                            let warnings = expansion
+                                .warnings
+                                .iter()
+                                .map(|w| Detail::new(w.path.clone(), w.reason.clone()))
+                                .collect();
+                            (expansion.case, warnings)
+                        })
                         .map_err(|failure| failure.into_details("template")),
                     Err(reason) => Err(vec![Detail::new("parameter", reason)]),
                 }
@@ -259,15 +280,16 @@ pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
             Base::CaseField { base, steps, .. } => {
                 let mut case = base.clone();
                 match set_path(&mut case, steps, value.clone()) {
-                    Ok(()) => parse_case(&case, settings, ""),
+                    Ok(()) => check_case(&case, settings, ""),
                     Err(reason) => Err(vec![Detail::new("parameter", reason)]),
                 }
             }
         };
         match built {
-            Ok(mut case) => {
+            Ok((mut case, found)) => {
                 case.name = format!("{} [{parameter}={}]", case.name, value_text(value));
                 cases.push(case);
+                warnings.push(found);
             }
             Err(errors) => {
                 if errors.iter().any(|d| d.path == "parameter") {
@@ -294,6 +316,7 @@ pub fn build(settings: &Settings, body: &Value) -> Result<Built, ApiError> {
         parameter,
         values,
         cases,
+        warnings,
         options,
     })
 }

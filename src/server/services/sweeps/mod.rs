@@ -11,6 +11,7 @@
 //! the paper's figure 4 (spread width against Froude number) one request and one table.
 
 mod build;
+mod checks;
 
 use crate::server::error::ApiError;
 use crate::server::services::jobs::cancel_job;
@@ -20,6 +21,7 @@ use crate::server::store::{JobStatus, NewSweep, SweepEntry, SweepRow, SweepValue
 use crate::server::time::now_ms;
 
 pub use build::{build, value_text, Base, Built};
+pub use checks::{averaging_window, check_sweep, duration_warning, simulated_seconds, Checked};
 
 /// Queues a built sweep: the sweep and one job per value in one transaction, or 429 with
 /// nothing queued when the queue has no room for all of them. Returns the sweep's id.
@@ -30,6 +32,7 @@ pub async fn submit_sweep(state: &AppState, built: &Built) -> Result<String, Api
         values,
         cases,
         options,
+        ..
     } = built;
     let id = uuid::Uuid::new_v4().to_string();
     let (template, base_json) = match base {
