@@ -311,6 +311,20 @@ fn rows(sweep: &str) -> Vec<Row> {
             "did you mean \"plane_jet\"?",
         ),
         row(
+            "a template parameter with a typo",
+            "POST",
+            "/v1/jobs",
+            Some(
+                json!({ "template": "plane_jet", "parameters": { "particles_accross": 5 } })
+                    .to_string(),
+            ),
+            422,
+            Some("invalid_request"),
+            1,
+            "parameters.particles_accross",
+            "unknown parameter; did you mean `particles_across`?",
+        ),
+        row(
             "two problems in one request: the count is plural",
             "POST",
             "/v1/jobs",

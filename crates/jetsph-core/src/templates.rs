@@ -573,9 +573,12 @@ fn read_parameters(
     let known = template.parameter_names();
     for key in given.keys() {
         if !known.contains(&key.as_str()) {
+            let meant = crate::case::fields::nearest(key, &known)
+                .map(|name| format!("did you mean `{name}`? "))
+                .unwrap_or_default();
             errors.push(error(
                 &format!("{PREFIX}.{key}"),
-                format!("unknown parameter; expected {}", known.join(", ")),
+                format!("unknown parameter; {meant}expected {}", known.join(", ")),
             ));
         }
     }

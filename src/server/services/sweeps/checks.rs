@@ -95,7 +95,7 @@ pub fn duration_warning(sweep: &SweepRow, ends: &[f64]) -> Option<Detail> {
     }
     let shortest = ends.iter().copied().fold(f64::INFINITY, f64::min);
     let longest = ends.iter().copied().fold(0.0, f64::max);
-    if !(longest > shortest * (1.0 + 1e-9)) {
+    if ends.is_empty() || longest <= shortest * (1.0 + 1e-9) {
         return None;
     }
     let parameter = &sweep.parameter;
