@@ -40,10 +40,10 @@ fn requests() -> Vec<(&'static str, Value)> {
             }),
         ),
         (
-            "paper-round-jet-fr2, 4 across, 0.04 s",
+            "paper-round-jet-fr2, 4 across, 0.1 s",
             json!({
                 "template": "paper-round-jet-fr2",
-                "parameters": { "duration_seconds": 0.04, "frames": 4 },
+                "parameters": { "duration_seconds": 0.1, "frames": 4 },
             }),
         ),
         (
@@ -56,7 +56,7 @@ fn requests() -> Vec<(&'static str, Value)> {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_estimate_in_the_202_is_within_a_factor_of_the_run() {
     let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start(dir.path(), &["--threads-per-job", "2"]);
     let client = client();
     let mut table = Vec::new();
     for (label, request) in requests() {
@@ -75,7 +75,7 @@ async fn the_estimate_in_the_202_is_within_a_factor_of_the_run() {
             .expect("the run's wall time");
         let summary = &done["summary"];
         eprintln!(
-            "{label}: steps {} (estimated {}), evaluations {}, updates {} (estimated {:.0})",
+            "{label}: steps {} (estimated {}), evaluations {}, updates {} (estimated {:.0}), rate {}",
             summary["steps"],
             job["estimate"]["steps"]["steps"],
             summary["force_evaluations"],
@@ -83,6 +83,7 @@ async fn the_estimate_in_the_202_is_within_a_factor_of_the_run() {
             job["estimate"]["fluid_particle_updates"]
                 .as_f64()
                 .unwrap_or(0.0),
+            job["estimate"]["rate"],
         );
         table.push((label, estimated, measured, job["estimate"].clone()));
     }
