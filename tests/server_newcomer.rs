@@ -485,6 +485,18 @@ async fn first_tries_echo_their_resolution_estimate_and_window() {
     )
     .expect("JSON");
     assert_eq!(schema, in_docs);
+    let spec: serde_yaml::Value = serde_yaml::from_str(
+        &std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("api/openapi.yaml"),
+        )
+        .expect("api/openapi.yaml"),
+    )
+    .expect("YAML");
+    assert_eq!(
+        spec["components"]["schemas"]["Case"]["$ref"].as_str(),
+        Some("../docs/case.schema.json"),
+        "the spec's case is the generated schema"
+    );
 
     // A template with nothing but its name: the cheap default resolution, echoed back.
     let job = submit(&client, &server, &json!({ "template": "plane_jet" })).await;
