@@ -6,8 +6,10 @@
 
 use plotters::prelude::*;
 
+use super::bars::error_bar;
 use super::{
-    fail, padded, render, span_of, tick_label, FAMILY, LINE_COLOURS, MARGIN, X_LABELS, Y_LABELS,
+    fail, framed_chart, no_data_yet, padded, render, span_of, tick_label, ChartFrame, FAMILY,
+    LINE_COLOURS,
 };
 use crate::studies::MetricResult;
 use jetsph_core::convergence::Convergence;
@@ -114,51 +116,25 @@ pub fn study_png(
         _ => "finest level ± GCI (Fs = 1.25)",
     };
 
+    let y_label = format!("{}{unit}", result.metric);
     let picture = render(width, height, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(&caption, (FAMILY, 17))
-            .margin(MARGIN)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS + 10)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(fail)?;
-        let x_fmt = |v: &f64| tick_label(*v, x1 - x0);
-        let y_fmt = |v: &f64| tick_label(*v, y1 - y0);
-        chart
-            .configure_mesh()
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .x_desc("particle spacing h (mm)")
-            .y_desc(format!("{}{unit}", result.metric))
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .label_style((FAMILY, 13))
-            .axis_desc_style((FAMILY, 15))
-            .draw()
-            .map_err(fail)?;
+        let frame = ChartFrame {
+            caption: &caption,
+            caption_size: 17,
+            x: (x0, x1),
+            y: (y0, y1),
+            x_label: "particle spacing h (mm)",
+            y_label: &y_label,
+        };
+        let mut chart = framed_chart(root, &frame)?;
         if points.is_empty() {
-            let (w, h) = root.dim_in_pixel();
-            root.draw(&Text::new(
-                "no data yet",
-                (w as i32 / 2 - 50, h as i32 / 2),
-                (FAMILY, 20).into_font().color(&RGBColor(120, 120, 120)),
-            ))
-            .map_err(fail)?;
+            no_data_yet(root)?;
         }
         let [levels_colour, curve_colour, bar_colour, ..] = LINE_COLOURS;
         let cap = 0.012 * (x1 - x0);
-        // A vertical bar with caps: three separate strokes, so that thick ones do not join.
-        let bar = |x: f64, lo: f64, hi: f64, cap: f64, style: ShapeStyle| {
-            [
-                vec![(x, lo), (x, hi)],
-                vec![(x - cap, lo), (x + cap, lo)],
-                vec![(x - cap, hi), (x + cap, hi)],
-            ]
-            .map(|stroke| PathElement::new(stroke, style))
-        };
         if let Some((x, lo, hi)) = uncertainty_bar {
             chart
-                .draw_series(bar(x, lo, hi, 1.6 * cap, bar_colour.stroke_width(4)))
+                .draw_series(error_bar(x, lo, hi, 1.6 * cap, bar_colour.stroke_width(4)))
                 .map_err(fail)?
                 .label(bar_label)
                 .legend(move |(x, y)| {
@@ -192,7 +168,13 @@ pub fn study_png(
         for &(x, v, ci) in &points {
             if let Some(ci) = ci.filter(|ci| *ci > 0.0) {
                 chart
-                    .draw_series(bar(x, v - ci, v + ci, cap, levels_colour.stroke_width(1)))
+                    .draw_series(error_bar(
+                        x,
+                        v - ci,
+                        v + ci,
+                        cap,
+                        levels_colour.stroke_width(1),
+                    ))
                     .map_err(fail)?;
             }
         }

@@ -8,7 +8,6 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
 use serde_json::{json, Map, Value};
-use tokio_util::io::ReaderStream;
 
 use super::extract::{ApiPath, ApiQuery};
 use super::http::{csv_field, csv_response};
@@ -27,7 +26,7 @@ pub struct FormatQuery {
 /// it once the job has finished) and the summary metrics of a finished run.
 ///
 /// JSON: `{"job_id", "status", "columns": [c...], "time": [t...], "series": {c: [v|null...]},
-/// "summary": {c: {"last", "max", "mean"}}}`. CSV: a `time` column and one per gauge column,
+/// "summary": {c: {"last", "max", "mean", "mean_standard_error", "mean_ci95"}}}`. CSV: a `time` column and one per gauge column,
 /// empty where a gauge had nothing to measure (the layout of `gauges.csv`).
 pub async fn metrics(
     State(state): State<AppState>,
@@ -79,7 +78,13 @@ pub async fn metrics(
     for metric in outputs::summary_metrics(&state, &id).await? {
         summary.insert(
             metric.name.clone(),
-            json!({ "last": metric.last, "max": metric.max, "mean": metric.mean }),
+            json!({
+                "last": metric.last,
+                "max": metric.max,
+                "mean": metric.mean,
+                "mean_standard_error": metric.mean_standard_error,
+                "mean_ci95": metric.mean_ci95,
+            }),
         );
     }
     Ok(Json(json!({
@@ -174,12 +179,10 @@ pub async fn frame_file(
         }
     };
     let opened = outputs::open_frame(&state, &id, index, format).await?;
-    let mut response = Body::from_stream(ReaderStream::new(opened.file)).into_response();
+    let mut response = Body::from_stream(opened.stream).into_response();
     let headers = response.headers_mut();
     headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
-    if let Some(length) = opened.length {
-        headers.insert(header::CONTENT_LENGTH, HeaderValue::from(length));
-    }
+    headers.insert(header::CONTENT_LENGTH, HeaderValue::from(opened.length));
     if let Ok(disposition) =
         HeaderValue::from_str(&format!("attachment; filename=\"{}\"", opened.file_name))
     {
