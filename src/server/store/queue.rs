@@ -346,9 +346,8 @@ impl Store {
             .collect::<Result<Vec<_>, Error>>())?;
         let mut settled = Vec::with_capacity(expired.len());
         for (id, status, attempts, owner) in expired {
-            let runs_here = own.is_some_and(|(me, live)| {
-                owner.as_deref() == Some(me) && live.iter().any(|j| *j == id)
-            });
+            let runs_here =
+                own.is_some_and(|(me, live)| owner.as_deref() == Some(me) && live.contains(&id));
             if runs_here {
                 continue;
             }
