@@ -38,7 +38,8 @@ pub fn parse_options(
     let mut submission = JobOptions::defaults(settings);
     if let Some(priority) = fields.get("priority") {
         match priority.as_i64() {
-            Some(p) if p.abs() <= MAX_PRIORITY => submission.priority = p,
+            // `contains`, not `abs`: i64::MIN has no absolute value.
+            Some(p) if (-MAX_PRIORITY..=MAX_PRIORITY).contains(&p) => submission.priority = p,
             _ => details.push(Detail::new(
                 "priority",
                 format!(
@@ -105,4 +106,33 @@ fn is_valid_tag(tag: &str) -> bool {
         && tag
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-' | ':'))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn priorities_outside_the_range_are_refused_even_at_the_integer_limits() {
+        let settings = Settings::for_data_dir("/nonexistent");
+        for (priority, accepted) in [
+            (json!(1000), true),
+            (json!(-1000), true),
+            (json!(1001), false),
+            (json!(i64::MIN), false),
+            (json!(i64::MAX), false),
+        ] {
+            let fields = json!({ "priority": priority })
+                .as_object()
+                .cloned()
+                .unwrap();
+            let mut details = Vec::new();
+            let options = parse_options(&fields, &settings, &mut details);
+            assert_eq!(details.is_empty(), accepted, "{priority}: {details:?}");
+            if accepted {
+                assert_eq!(Some(options.priority), priority.as_i64());
+            }
+        }
+    }
 }
