@@ -346,14 +346,7 @@ async fn the_dashboard_in_a_real_browser() {
         .await;
     browser.screenshot(&shots.join("job-running.png")).await;
     browser.click("#cancel").await;
-    browser
-        .wait_for(
-            "the confirmation",
-            "return document.getElementById('confirm').open",
-            Duration::from_secs(5),
-        )
-        .await;
-    browser.click("#confirm-yes").await;
+    confirm(&browser).await;
     browser
         .wait_for(
             "the job cancelled",
@@ -364,14 +357,7 @@ async fn the_dashboard_in_a_real_browser() {
     let cancelled = get_json(&api, &server, &format!("/v1/jobs/{long_id}")).await;
     assert_eq!(cancelled["status"], "cancelled", "{cancelled}");
     browser.click("#delete").await;
-    browser
-        .wait_for(
-            "the confirmation",
-            "return document.getElementById('confirm').open",
-            Duration::from_secs(5),
-        )
-        .await;
-    browser.click("#confirm-yes").await;
+    confirm(&browser).await;
     browser
         .wait_for(
             "the queue after the delete",
@@ -564,4 +550,16 @@ async fn pages_and_files_are_served_from_the_binary() {
         .await
         .expect("GET");
     server_support::expect_error(missing, 404, "not_found").await;
+}
+
+/// Answers yes in the dashboard's confirmation dialog, once it is open.
+async fn confirm(browser: &Browser) {
+    browser
+        .wait_for(
+            "the confirmation",
+            "return document.getElementById('confirm').open",
+            Duration::from_secs(5),
+        )
+        .await;
+    browser.click("#confirm-yes").await;
 }

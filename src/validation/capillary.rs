@@ -16,7 +16,7 @@
 
 use serde_json::{json, Value};
 
-use super::{failed, run_outcome, Check, Outcome, Resolution, Samples, Series};
+use super::{failed, run_outcome, Check, Outcome, Resolution, Samples};
 
 pub const SIGMA: f64 = 0.0728;
 pub const RHO: f64 = 1000.0;
@@ -135,37 +135,33 @@ pub fn run_laplace(dims: usize, resolution: Resolution, threads: Option<usize>) 
     } else {
         "2 sigma / R"
     };
-    let mut outcome = Outcome {
-        name: name.into(),
-        title: format!(
+    let mut outcome = Outcome::new(
+        name,
+        format!(
             "Laplace pressure of a {} at rest",
             if dims == 2 { "disc" } else { "sphere" }
         ),
-        setup: format!(
+        format!(
             "A {dims}D drop of water, radius {cells} dx (dx = 1 mm), at rest without gravity: \
              c0 = {SOUND_SPEED} m/s, nu = 1e-3 m^2/s, alpha = 0.05, sigma = {SIGMA} N/m, \
              symplectic stepping to {end} s. The pressure at the centre (a `pressure` gauge) and \
              the fluid's largest speed (`max_speed`), averaged over the run's second half."
         ),
-        reference: format!(
+        format!(
             "Laplace: p = {law}, R the radius of the particles' volume at the centre's density. \
              Tolerance {:.0}% on the pressure, the floor of issue 13; the spurious currents are \
              reported against the capillary speed sqrt(sigma / (rho R)), within {:.0}%.",
             100.0 * PRESSURE_TOLERANCE,
             100.0 * SPURIOUS_TOLERANCE
         ),
-        case: laplace_case(dims, resolution),
-        checks: Vec::new(),
-        series: Series::new(&[
+        laplace_case(dims, resolution),
+        &[
             "time_s",
             "pressure_measured_pa",
             "pressure_reference_pa",
             "peak_speed_m_per_s",
-        ]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+        ],
+    );
     let samples = match run_outcome(&mut outcome, threads) {
         Ok(samples) => samples,
         Err(e) => return failed(outcome, e),
@@ -234,29 +230,25 @@ pub fn upward_crossings(values: &[(f64, f64)]) -> Vec<f64> {
 
 pub fn run_oscillation(resolution: Resolution, threads: Option<usize>) -> Outcome {
     let (cells, a) = oscillation_size(resolution);
-    let mut outcome = Outcome {
-        name: "oscillating-drop".into(),
-        title: "Oscillating drop, mode 2 (Lamb)".into(),
-        setup: format!(
+    let mut outcome = Outcome::new(
+        "oscillating-drop",
+        "Oscillating drop, mode 2 (Lamb)",
+        format!(
             "A disc of water, radius {cells} dx (dx = 1 mm), no gravity, started with the mode-2 \
              potential flow u = {a} (x, -y) 1/s; nu = 2e-5 m^2/s, alpha = 0.05, c0 = \
              {SOUND_SPEED} m/s, sigma = {SIGMA} N/m, for 2.3 of Lamb's periods. The period is the \
              time between the upward zero crossings of x_max - y_max (two `extent` gauges)."
         ),
-        reference: format!(
+        format!(
             "Lamb (1932), Hydrodynamics, art. 275: a liquid cylinder's mode n oscillates at \
              omega^2 = n (n^2 - 1) sigma / (rho R^3); n = 2. Tolerance {:.0}%: the drop's \
              amplitude (a tenth of R) and viscosity shift the small-amplitude inviscid period by \
              a few per cent.",
             100.0 * PERIOD_TOLERANCE
         ),
-        case: oscillation_case(resolution),
-        checks: Vec::new(),
-        series: Series::new(&["time_s", "deformation_measured_m"]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+        oscillation_case(resolution),
+        &["time_s", "deformation_measured_m"],
+    );
     let samples = match run_outcome(&mut outcome, threads) {
         Ok(samples) => samples,
         Err(e) => return failed(outcome, e),
@@ -311,16 +303,16 @@ pub fn square_case(resolution: Resolution) -> Value {
 
 pub fn run_square(resolution: Resolution, threads: Option<usize>) -> Outcome {
     let (cells, end) = square_size(resolution);
-    let mut outcome = Outcome {
-        name: "square-drop".into(),
-        title: "Square drop relaxing to a disc".into(),
-        setup: format!(
+    let mut outcome = Outcome::new(
+        "square-drop",
+        "Square drop relaxing to a disc",
+        format!(
             "A square of water {cells} dx across (dx = 1 mm), no gravity, at rest; nu = 1e-3 \
              m^2/s, alpha = 0.05, c0 = {SOUND_SPEED} m/s, sigma = {SIGMA} N/m, to {end} s. Its \
              reach along an axis and along a diagonal (`extent` gauges, plus dx/2 for the \
              outermost particle's cell) and the pressure at its centre at the end."
         ),
-        reference: format!(
+        format!(
             "A disc of the square's area: radius R = side / sqrt(pi), and the Laplace pressure \
              sigma / R. A square's diagonal reaches sqrt(2) times its side's half; the tolerance \
              is {:.0}% on the reach along the axis and along the diagonal. The particles settle \
@@ -331,18 +323,14 @@ pub fn run_square(resolution: Resolution, threads: Option<usize>) -> Outcome {
             100.0 * SQUARE_PRESSURE_TOLERANCE,
             100.0 * PRESSURE_TOLERANCE
         ),
-        case: square_case(resolution),
-        checks: Vec::new(),
-        series: Series::new(&[
+        square_case(resolution),
+        &[
             "time_s",
             "axis_measured_m",
             "diagonal_measured_m",
             "radius_reference_m",
-        ]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+        ],
+    );
     let samples = match run_outcome(&mut outcome, threads) {
         Ok(samples) => samples,
         Err(e) => return failed(outcome, e),

@@ -15,7 +15,7 @@ use std::f64::consts::PI;
 
 use serde_json::{json, Value};
 
-use super::{failed, nearest, run_outcome, Check, Outcome, Resolution, Series};
+use super::{failed, nearest, run_outcome, Check, Outcome, Resolution};
 
 /// Gap between the walls, m.
 pub const L: f64 = 1e-3;
@@ -124,10 +124,10 @@ fn reference_text() -> String {
 pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
     let value = case(resolution);
     let across = particles_across(resolution);
-    let mut outcome = Outcome {
-        name: "couette".into(),
-        title: "Couette flow (Morris, Fox & Zhu 1997)".into(),
-        setup: format!(
+    let mut outcome = Outcome::new(
+        "couette",
+        "Couette flow (Morris, Fox & Zhu 1997)",
+        format!(
             "Water (rho = {DENSITY} kg/m^3, nu = {NU:e} m^2/s) between no-slip plane walls \
              L = {L:e} m apart, {across} particles across, periodic along the flow over 10 \
              spacings; the top wall moves at U0 = {U0:e} m/s (Re = {:.2e}) from rest. c0 = \
@@ -137,14 +137,10 @@ pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
             U0 * L / NU,
             sound_speed()
         ),
-        reference: reference_text(),
-        case: value.clone(),
-        checks: Vec::new(),
-        series: Series::new(&["time_s", "y_m", "u_measured_m_per_s", "u_reference_m_per_s"]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+        reference_text(),
+        value.clone(),
+        &["time_s", "y_m", "u_measured_m_per_s", "u_reference_m_per_s"],
+    );
     let samples = match run_outcome(&mut outcome, threads) {
         Ok(samples) => samples,
         Err(e) => return failed(outcome, e),

@@ -5,7 +5,7 @@
 
 use serde_json::{json, Value};
 
-use super::{failed, interpolate, run_outcome, Check, Outcome, Resolution, Series};
+use super::{failed, interpolate, run_outcome, Check, Outcome, Resolution};
 
 const EXAMPLE: &str = include_str!("../../examples/cases/dam-break-ko.json");
 
@@ -54,16 +54,16 @@ fn time_scale() -> f64 {
 pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
     let value = case(resolution);
     let across = particles_across(resolution);
-    let mut outcome = Outcome {
-        name: "dam-break".into(),
-        title: "Bursting dam (Koshizuka & Oka 1996)".into(),
-        setup: format!(
+    let mut outcome = Outcome::new(
+        "dam-break",
+        "Bursting dam (Koshizuka & Oka 1996)",
+        format!(
             "examples/cases/dam-break-ko.json: a water column L = {L} m wide and 2L high in a \
              box 4L wide, {across} particles across the column (dx = L/{across}), c0 = 25 m/s, \
              alpha = 0.1, Lennard-Jones walls, RKF45, to t = 0.24 s. The front is the `extent` \
              gauge along x over the bottom 2 cm."
         ),
-        reference: "Koshizuka & Oka (1996), Nucl. Sci. Eng. 123, 421: the measured surge front \
+        "Koshizuka & Oka (1996), Nucl. Sci. Eng. 123, 421: the measured surge front \
             Z/L at T = t sqrt(2g/L) = 1.153 ... 2.719. Tolerance 10% of the measurement until \
             T = 2, 15% after: their tank had a bed with friction and a gate lifted by hand, \
             while the paper's Lennard-Jones walls are free slip and the column starts at once, \
@@ -71,15 +71,10 @@ pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
             fronts do in the literature). The lead grows as the particles are refined, towards \
             the inviscid answer: at L/40 (--full) the last three points are 12-19% ahead and \
             fail these tolerances. docs/dam-break.md measures it against every numerical \
-            choice."
-            .into(),
-        case: value.clone(),
-        checks: Vec::new(),
-        series: Series::new(&["time_s", "T", "z_over_l_measured", "z_over_l_koshizuka_oka"]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+            choice.",
+        value.clone(),
+        &["time_s", "T", "z_over_l_measured", "z_over_l_koshizuka_oka"],
+    );
     let samples = match run_outcome(&mut outcome, threads) {
         Ok(samples) => samples,
         Err(e) => return failed(outcome, e),

@@ -9,7 +9,7 @@
 
 use serde_json::{json, Value};
 
-use super::{failed, nearest, run_outcome, Check, Outcome, Resolution, Series};
+use super::{failed, nearest, run_outcome, Check, Outcome, Resolution};
 
 /// The initial stretching rate, 1/s.
 pub const A0: f64 = 100.0;
@@ -88,10 +88,10 @@ pub fn case(resolution: Resolution) -> Value {
 pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
     let value = case(resolution);
     let dx = spacing(resolution);
-    let mut outcome = Outcome {
-        name: "elliptical-drop".into(),
-        title: "Elliptical drop (Monaghan 1994)".into(),
-        setup: format!(
+    let mut outcome = Outcome::new(
+        "elliptical-drop",
+        "Elliptical drop (Monaghan 1994)",
+        format!(
             "A unit circle of water (rho0 = 1000 kg/m^3, c0 = 1400 m/s) on a lattice of spacing \
              dx = 1/{} m = {dx:.4} m, with u = -{A0} x, v = {A0} y and no gravity, stretching along y until t = \
              {END} s; no artificial viscosity, symplectic stepping. The semi-major axis is the \
@@ -99,7 +99,7 @@ pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
              particle stands for a lattice cell dx wide.",
             cells_to_edge(resolution)
         ),
-        reference: format!(
+        format!(
             "Monaghan (1994), J. Comput. Phys. 110, 399: for an incompressible drop with a free \
              surface, the semi-axes a and 1/a follow dA/dt = A^2 (a^4 - 1)/(a^4 + 1), da/dt = -a A, \
              integrated here by RK4 in 1 us steps. Tolerance {:.0}% on the semi-major axis, \
@@ -109,13 +109,9 @@ pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
              lattice stretches.",
             100.0 * TOLERANCE
         ),
-        case: value.clone(),
-        checks: Vec::new(),
-        series: Series::new(&["time_s", "semi_major_measured_m", "semi_major_ode_m", "a_ode_m"]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+        value.clone(),
+        &["time_s", "semi_major_measured_m", "semi_major_ode_m", "a_ode_m"],
+    );
     let samples = match run_outcome(&mut outcome, threads) {
         Ok(samples) => samples,
         Err(e) => return failed(outcome, e),

@@ -15,7 +15,7 @@ use jetsph_core::particles::Role;
 use jetsph_core::simulation::Simulation;
 use serde_json::{json, Value};
 
-use super::{failed, parse, Check, Outcome, Resolution, Series};
+use super::{failed, parse, Check, Outcome, Resolution};
 
 /// Nozzle width, m.
 pub const W0: f64 = 0.01;
@@ -125,10 +125,10 @@ fn measure(
 pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
     let value = case(resolution);
     let across = particles_across(resolution);
-    let mut outcome = Outcome {
-        name: "free-jet".into(),
-        title: "Free jet falling under gravity (mass conservation)".into(),
-        setup: format!(
+    let mut outcome = Outcome::new(
+        "free-jet",
+        "Free jet falling under gravity (mass conservation)",
+        format!(
             "A plane jet w0 = {W0} m wide leaves a nozzle at U0 = {U0} m/s straight down \
              ({across} particles across, dx = {} m, c0 = 20 m/s, alpha = 0.1, symplectic \
              stepping) and falls {BOTTOM} m to an outflow. Width and flux are averaged over \
@@ -136,7 +136,7 @@ pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
              area m/rho in a band 10 dx tall, the flux from `flow` gauges.",
             W0 / across as f64
         ),
-        reference: format!(
+        format!(
             "Mass conservation at the free-fall speed (Reichl et al. 1998, Appl. Math. Modelling \
              22, 1006): width w0 U0 / sqrt(U0^2 + 2 g y), flux Q = w0 U0 = {:.3e} m^2/s at every \
              level. Tolerances {:.0}% (width) and {:.0}% (flux): the jet's edges are single \
@@ -147,19 +147,15 @@ pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
             100.0 * WIDTH_TOLERANCE,
             100.0 * FLOW_TOLERANCE
         ),
-        case: value.clone(),
-        checks: Vec::new(),
-        series: Series::new(&[
+        value.clone(),
+        &[
             "depth_m",
             "width_measured_m",
             "width_reference_m",
             "flux_measured_m2_per_s",
             "flux_reference_m2_per_s",
-        ]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+        ],
+    );
     let case = match parse(&value) {
         Ok(case) => case,
         Err(e) => return failed(outcome, e),

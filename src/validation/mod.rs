@@ -217,6 +217,29 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// A benchmark before its run: nothing measured yet, its series with these columns.
+    pub(crate) fn new(
+        name: impl Into<String>,
+        title: impl Into<String>,
+        setup: impl Into<String>,
+        reference: impl Into<String>,
+        case: Value,
+        series_columns: &[&str],
+    ) -> Self {
+        Self {
+            name: name.into(),
+            title: title.into(),
+            setup: setup.into(),
+            reference: reference.into(),
+            case,
+            checks: Vec::new(),
+            series: Series::new(series_columns),
+            wall_seconds: 0.0,
+            particles: 0,
+            failure: None,
+        }
+    }
+
     pub fn passed(&self) -> bool {
         self.failure.is_none() && !self.checks.is_empty() && self.checks.iter().all(Check::passed)
     }

@@ -4,7 +4,7 @@
 
 use serde_json::{json, Value};
 
-use super::{failed, run_outcome, Check, Outcome, Resolution, Series};
+use super::{failed, run_outcome, Check, Outcome, Resolution};
 
 const EXAMPLE: &str = include_str!("../../examples/cases/still-tank.json");
 
@@ -39,10 +39,10 @@ pub fn case(resolution: Resolution) -> Value {
 pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
     let value = case(resolution);
     let dx = spacing(resolution);
-    let mut outcome = Outcome {
-        name: "still-tank".into(),
-        title: "Still tank (hydrostatics)".into(),
-        setup: format!(
+    let mut outcome = Outcome::new(
+        "still-tank",
+        "Still tank (hydrostatics)",
+        format!(
             "examples/cases/still-tank.json: water {DEPTH} m deep in a box 1 m wide, dx = {dx} m \
              ({} x {} particles), c0 = 25 m/s, alpha = 0.1, Lennard-Jones walls, started with \
              the hydrostatic density, symplectic stepping to t = {END} s. A `pressure` gauge \
@@ -52,7 +52,7 @@ pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
             (1.0 / dx).round(),
             (DEPTH / dx).round()
         ),
-        reference: format!(
+        format!(
             "Hydrostatics: p = rho g depth = {:.1} Pa at {} m below the surface. Tolerance {:.0}%: \
              what remains of the sloshing in the mean (about 1%), and the SPH pressure's offset \
              near the free surface and the Lennard-Jones bed, of order dx / depth.",
@@ -60,13 +60,9 @@ pub fn run(resolution: Resolution, threads: Option<usize>) -> Outcome {
             DEPTH - GAUGE_HEIGHT,
             100.0 * TOLERANCE
         ),
-        case: value.clone(),
-        checks: Vec::new(),
-        series: Series::new(&["time_s", "p_bed_measured_pa", "p_bed_reference_pa"]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+        value.clone(),
+        &["time_s", "p_bed_measured_pa", "p_bed_reference_pa"],
+    );
     let samples = match run_outcome(&mut outcome, threads) {
         Ok(samples) => samples,
         Err(e) => return failed(outcome, e),

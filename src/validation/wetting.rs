@@ -12,7 +12,7 @@
 use serde_json::{json, Value};
 
 use super::capillary::{DX, RHO, SIGMA, SOUND_SPEED};
-use super::{failed, run_outcome, Check, Outcome, Resolution, Series};
+use super::{failed, run_outcome, Check, Outcome, Resolution};
 
 /// The angles the suite checks, degrees.
 pub const ANGLES: [f64; 3] = [60.0, 90.0, 120.0];
@@ -80,32 +80,28 @@ pub fn cap_angle(height: f64, area: f64) -> f64 {
 pub fn run(theta: f64, resolution: Resolution, threads: Option<usize>) -> Outcome {
     let (cells, end) = size(resolution);
     let name = name(theta);
-    let mut outcome = Outcome {
-        name: name.clone(),
-        title: format!("Drop on a wall at {theta} degrees"),
-        setup: format!(
+    let mut outcome = Outcome::new(
+        name.clone(),
+        format!("Drop on a wall at {theta} degrees"),
+        format!(
             "A box of water {} dx wide on a plane wall (dx = 1 mm), no gravity; sigma = \
              {SIGMA} N/m, contact_angle_deg = {theta}, nu = {NU} m^2/s, alpha = 0.1, c0 = \
              {SOUND_SPEED} m/s, wall strength {WALL_STRENGTH} m^2/s^2, to {end} s. The angle from \
              the cap's height and area, averaged over the last fifth of the run.",
             2.0 * cells
         ),
-        reference: format!(
+        format!(
             "Young's law: the static contact angle is the one asked for. Tolerance \
              {TOLERANCE_DEG} degrees, the floor of issue 13 (shown as a fraction of 90 degrees)."
         ),
-        case: case(theta, resolution),
-        checks: Vec::new(),
-        series: Series::new(&[
+        case(theta, resolution),
+        &[
             "time_s",
             "angle_measured_deg",
             "angle_from_base_deg",
             "angle_reference_deg",
-        ]),
-        wall_seconds: 0.0,
-        particles: 0,
-        failure: None,
-    };
+        ],
+    );
     let samples = match run_outcome(&mut outcome, threads) {
         Ok(samples) => samples,
         Err(e) => return failed(outcome, e),

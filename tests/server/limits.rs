@@ -5,7 +5,7 @@
 //! pictures drawn a few at a time; a request's body and a client's headers that come too
 //! slowly cut off.
 
-mod server_support;
+use crate::server_support;
 
 use std::time::{Duration, Instant};
 

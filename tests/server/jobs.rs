@@ -1,7 +1,7 @@
 //! The real server and the real solver: run the smoke case while watching its WebSocket, read
 //! its metrics and frames, cancel jobs, and resubmit with an idempotency key.
 
-mod server_support;
+use crate::server_support;
 
 use std::time::{Duration, Instant};
 

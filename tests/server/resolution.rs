@@ -7,7 +7,7 @@
 //!
 //! Set `JETSPH_PICTURES_DIR` to keep the PNGs the tests fetch, to look at them.
 
-mod server_support;
+use crate::server_support;
 
 use std::path::Path;
 use std::process::Command;

@@ -1,7 +1,7 @@
 //! The API's contract at its edges: every class of bad input gets its 4xx in the JSON error
 //! shape, conditional GETs answer 304, saved cases and pagination work.
 
-mod server_support;
+use crate::server_support;
 
 use std::time::Duration;
 

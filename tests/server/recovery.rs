@@ -2,7 +2,7 @@
 //! directory, and the job runs again from the start and completes; a finished job's record,
 //! metrics and frames survive restarts; SIGTERM hands a running job back to the queue.
 
-mod server_support;
+use crate::server_support;
 
 use std::time::Duration;
 

@@ -4,7 +4,7 @@
 //! deleting the job deletes its objects. A resolution study on PostgreSQL and S3 (the cluster's
 //! set-up) tabulates and plots its levels, and its deletion removes every level's objects.
 
-mod server_support;
+use crate::server_support;
 
 use std::time::{Duration, Instant};
 

@@ -3,7 +3,7 @@
 //! line's table is `tests/cli.rs` (`newcomer_mistakes_get_a_status_a_path_and_a_fix`); the case
 //! reader's own is `crates/jetsph-core/tests/case_newcomers.rs`.
 
-mod server_support;
+use crate::server_support;
 
 use serde_json::{json, Value};
 use server_support::*;

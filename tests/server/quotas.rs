@@ -3,7 +3,7 @@
 //! never runs more of a tenant's jobs than its running-jobs quota; and one worker shared by
 //! two tenants alternates between them instead of draining the older backlog first.
 
-mod server_support;
+use crate::server_support;
 
 use std::time::Duration;
 

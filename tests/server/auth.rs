@@ -4,7 +4,7 @@
 //! origin; the sign-in cookie; cross-site requests posing as JSON; an open server on loopback
 //! and one that refuses to start open elsewhere; and logs that never hold a secret.
 
-mod server_support;
+use crate::server_support;
 
 use std::time::{Duration, Instant};
 
