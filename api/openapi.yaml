@@ -145,7 +145,8 @@ paths:
         (running jobs by the node that holds their lease), `jetsph_node_running_jobs`,
         `jetsph_node_workers`, the histograms `jetsph_http_request_duration_seconds{method,
         route, status}`, `jetsph_claim_duration_seconds` and `jetsph_job_duration_seconds{status}`,
-        the counters `jetsph_jobs_claimed_total`, `jetsph_fluid_particle_updates_total` and
+        the counters `jetsph_jobs_claimed_total`, `jetsph_claim_busy_retries_total{node}` (claims
+        retried after SQLite's busy timeout), `jetsph_fluid_particle_updates_total` and
         `jetsph_stepping_seconds_total`, and the gauge `jetsph_fluid_particle_updates_per_second`
         (of the last run that ended on the node).
       responses:

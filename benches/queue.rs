@@ -128,11 +128,13 @@ async fn claims(label: &str, store: Store, jobs: usize, workers: usize) {
     latencies.sort();
     println!(
         "queue {label:<9} {jobs} jobs, {workers} workers: {:>7.0} claims/s (claim + finish)  \
-         claim latency p50 {:>6.2} ms  p99 {:>6.2} ms  max {:>6.2} ms  busy retries {busy}",
+         claim latency p50 {:>6.2} ms  p99 {:>6.2} ms  max {:>6.2} ms  busy retries {busy} \
+         (seen by workers) + {} (inside the store's claim)",
         jobs as f64 / took.as_secs_f64(),
         ms(percentile(&latencies, 0.5)),
         ms(percentile(&latencies, 0.99)),
         ms(percentile(&latencies, 1.0)),
+        store.busy_retries(),
     );
     store.close().await;
 }

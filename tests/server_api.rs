@@ -469,6 +469,7 @@ async fn responses_carry_request_ids_and_metrics_count_them_by_route() {
         "jetsph_http_request_duration_seconds_count{method=\"GET\",route=\"/healthz\",status=\"200\"} 1",
         "jetsph_jobs{status=\"queued\"} 0",
         "jetsph_node_workers{node=\"jetsph-",
+        "# TYPE jetsph_claim_busy_retries_total counter",
         "# TYPE jetsph_claim_duration_seconds histogram",
         "jetsph_claim_duration_seconds_count ",
     ] {

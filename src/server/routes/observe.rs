@@ -94,6 +94,14 @@ pub async fn prometheus(State(state): State<AppState>) -> Result<Response, ApiEr
         label(state.runs().owner()),
         state.settings().workers
     );
+    out.push_str("# HELP jetsph_claim_busy_retries_total Claims this node retried after SQLite's busy timeout.\n");
+    out.push_str("# TYPE jetsph_claim_busy_retries_total counter\n");
+    let _ = writeln!(
+        out,
+        "jetsph_claim_busy_retries_total{{node=\"{}\"}} {}",
+        label(state.runs().owner()),
+        state.store().busy_retries()
+    );
     state.metrics().render(&mut out);
     Ok((
         StatusCode::OK,

@@ -128,7 +128,8 @@ impl Store {
             let running = sqlx::query_as::<_, (String, i64, Option<i64>, i64)>(
                 "SELECT t.id, (SELECT COUNT(*) FROM jobs r WHERE r.tenant = t.id \
                      AND r.status IN ('running', 'cancelling')), t.max_running_jobs, \
-                     COALESCE((SELECT MAX(l.started_at) FROM jobs l WHERE l.tenant = t.id), 0) \
+                     COALESCE((SELECT MAX(l.started_at) FROM jobs l WHERE l.tenant = t.id \
+                         AND l.started_at IS NOT NULL), 0) \
                  FROM tenants t",
             )
             .fetch_all(pool)

@@ -35,6 +35,11 @@ const SQLITE: Set = &[
         "tenancy",
         include_str!("../../../migrations/sqlite/0004_tenancy.sql"),
     ),
+    (
+        5,
+        "claim indexes",
+        include_str!("../../../migrations/sqlite/0005_claim_indexes.sql"),
+    ),
 ];
 
 const POSTGRES: Set = &[
@@ -57,6 +62,11 @@ const POSTGRES: Set = &[
         4,
         "tenancy",
         include_str!("../../../migrations/postgres/0004_tenancy.sql"),
+    ),
+    (
+        5,
+        "claim indexes",
+        include_str!("../../../migrations/postgres/0005_claim_indexes.sql"),
     ),
 ];
 

@@ -154,6 +154,8 @@ pub(crate) use on_tx;
 #[derive(Clone, Debug)]
 pub struct Store {
     backend: Backend,
+    /// Claims refused with SQLite's busy error and tried again, since the store opened.
+    busy_retries: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl Store {
@@ -184,9 +186,7 @@ impl Store {
                 .connect_with(connect)
                 .await?;
             migrations::run_postgres(&pool).await?;
-            return Ok(Self {
-                backend: Backend::Postgres(pool),
-            });
+            return Ok(Self::on(Backend::Postgres(pool)));
         }
         let connect = match database {
             Database::Url(url) => SqliteConnectOptions::from_str(url)?,
@@ -209,9 +209,25 @@ impl Store {
             .connect_with(connect)
             .await?;
         migrations::run_sqlite(&pool).await?;
-        Ok(Self {
-            backend: Backend::Sqlite(pool),
-        })
+        Ok(Self::on(Backend::Sqlite(pool)))
+    }
+
+    fn on(backend: Backend) -> Self {
+        Self {
+            backend,
+            busy_retries: Default::default(),
+        }
+    }
+
+    /// How many times a claim was refused with SQLite's busy error (the write lock stayed
+    /// taken past the busy timeout) and tried again, since the store opened; 0 on PostgreSQL.
+    pub fn busy_retries(&self) -> u64 {
+        self.busy_retries.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    fn count_busy_retry(&self) {
+        self.busy_retries
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     }
 
     /// `sqlite` or `postgres`.
@@ -244,6 +260,8 @@ fn as_i64<T: TryInto<i64>>(n: T) -> i64 {
     n.try_into().unwrap_or(i64::MAX)
 }
 
+#[cfg(test)]
+mod claim_tests;
 #[cfg(test)]
 mod tests;
 

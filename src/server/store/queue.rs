@@ -15,17 +15,90 @@ use super::rows::ReadRow;
 use super::tx::{Tx, QUEUED_CHANNEL};
 use super::{encode_error, on_tx, Error, JobRow, JobStatus, Store};
 
-/// How many jobs the tenant of the queued row `q` runs now: the claim's fair-share key.
-const RUNNING_OF_TENANT: &str = "(SELECT COUNT(*) FROM jobs r WHERE r.tenant = q.tenant \
-     AND r.status IN ('running', 'cancelling'))";
-/// When the tenant of `q` last had a job started (0 for never): among tenants with as many
-/// jobs running, the one served longest ago goes first, so that one worker alternates between
-/// tenants instead of draining the oldest backlog.
-const LAST_START_OF_TENANT: &str = "COALESCE((SELECT MAX(l.started_at) FROM jobs l \
-     WHERE l.tenant = q.tenant), 0)";
-/// The tenant's running-jobs quota, or no limit.
-const RUNNING_QUOTA: &str = "COALESCE((SELECT t.max_running_jobs FROM tenants t \
-     WHERE t.id = q.tenant), 9223372036854775807)";
+/// The claim's choice: ranks the tenants first, then picks, in one statement whose cost grows
+/// with the number of tenants that have queued jobs, not with the queue (each step below is an
+/// index seek, see migration 5; issue 12 measured the per-queued-row subqueries this replaces).
+///
+/// 1. `queued_tenants`: the distinct tenants with queued jobs, one index seek each (a loose
+///    index scan written as a recursive CTE; its last row is NULL).
+/// 2. `running_of`: every tenant's running (and cancelling) jobs, counted once (GROUP BY).
+/// 3. `eligible`: the tenants under their running-jobs quota (no row in `tenants`, or no quota,
+///    is no limit), each with its fair-share key: how many jobs it runs, then when it last had a
+///    job started (0 for never), so that among tenants running as many, the one served longest
+///    ago goes first and one worker alternates between tenants instead of draining the oldest
+///    backlog. `started_at IS NOT NULL` changes no maximum; it lets both databases read it off
+///    the partial index `jobs_by_tenant_last_start`.
+/// 4. `best`: each eligible tenant's best queued job (highest priority, then oldest). On
+///    PostgreSQL `lock` (`FOR UPDATE SKIP LOCKED`) locks it, skipping a row another
+///    transaction holds (a cancel in flight) for the tenant's next one, so a locked job never
+///    blocks a claim nor hides its tenant's other jobs; this locks one row per eligible tenant
+///    until the claim commits (a cancel of one of them waits that long). SQLite has no row locks
+///    (`lock` is empty): its `BEGIN IMMEDIATE` holds the only write lock.
+/// 5. The winner: fewest running, then served longest ago, then the best job's priority and
+///    age, which is exactly the first unlocked row of the old per-job order (fair-share key,
+///    then priority DESC, then seq), since every job of a tenant shares its tenant's key.
+///
+/// The non-recursive CTEs are `MATERIALIZED` so that neither planner folds the per-tenant
+/// steps back into per-row subqueries.
+fn pick_sql(lock: &str) -> String {
+    format!(
+        "WITH RECURSIVE queued_tenants (tenant) AS ( \
+             SELECT MIN(tenant) FROM jobs WHERE status = 'queued' \
+             UNION ALL \
+             SELECT (SELECT MIN(j.tenant) FROM jobs j \
+                     WHERE j.status = 'queued' AND j.tenant > qt.tenant) \
+             FROM queued_tenants qt WHERE qt.tenant IS NOT NULL), \
+         running_of AS MATERIALIZED ( \
+             SELECT tenant, COUNT(*) AS n FROM jobs WHERE status IN ('running', 'cancelling') \
+             GROUP BY tenant), \
+         eligible AS MATERIALIZED ( \
+             SELECT qt.tenant, COALESCE(r.n, 0) AS running, \
+                 COALESCE((SELECT MAX(l.started_at) FROM jobs l \
+                           WHERE l.tenant = qt.tenant AND l.started_at IS NOT NULL), 0) \
+                     AS last_start \
+             FROM queued_tenants qt \
+                 LEFT JOIN running_of r ON r.tenant = qt.tenant \
+                 LEFT JOIN tenants t ON t.id = qt.tenant \
+             WHERE qt.tenant IS NOT NULL \
+                 AND COALESCE(r.n, 0) < COALESCE(t.max_running_jobs, 9223372036854775807)), \
+         best AS MATERIALIZED ( \
+             SELECT e.running, e.last_start, \
+                 (SELECT b.seq FROM jobs b WHERE b.status = 'queued' AND b.tenant = e.tenant \
+                  ORDER BY b.priority DESC, b.seq ASC LIMIT 1{lock}) AS seq \
+             FROM eligible e) \
+         SELECT best.seq FROM best WHERE best.seq IS NOT NULL \
+         ORDER BY best.running ASC, best.last_start ASC, \
+             (SELECT p.priority FROM jobs p WHERE p.seq = best.seq) DESC, best.seq ASC \
+         LIMIT 1"
+    )
+}
+
+/// How many times a claim refused with SQLite's busy error is tried again.
+const MAX_BUSY_RETRIES: u32 = 8;
+
+/// The wait before busy retry `n` (from 0): 10 ms doubling to at most 320 ms, each with up to
+/// half as much again of jitter, so that workers refused together do not retry together.
+fn busy_backoff(n: u32) -> Duration {
+    let base = Duration::from_millis(10) * 2_u32.pow(n.min(5));
+    let jitter = base.mul_f64(0.5 * (uuid::Uuid::new_v4().as_u128() % 1000) as f64 / 1000.0);
+    base + jitter
+}
+
+/// SQLite's "database is locked" (`SQLITE_BUSY` and its extended codes, primary code 5): a
+/// statement gave up waiting for the write lock after the busy timeout. PostgreSQL never
+/// answers a claim so (its waits have no timeout).
+pub(super) fn is_busy(error: &Error) -> bool {
+    let Some(error) = error.as_database_error() else {
+        return false;
+    };
+    error
+        .try_downcast_ref::<sqlx::sqlite::SqliteError>()
+        .is_some()
+        && error
+            .code()
+            .and_then(|code| code.parse::<i32>().ok())
+            .is_some_and(|code| code & 0xff == 5)
+}
 
 pub(super) fn ms(duration: Duration) -> i64 {
     i64::try_from(duration.as_millis()).unwrap_or(i64::MAX)
@@ -214,17 +287,60 @@ impl Store {
     /// Claims the next job for `owner` and starts its next attempt: fair share first (the
     /// queued job of the tenant with the fewest jobs running, skipping tenants at their
     /// running-jobs quota; of those, the tenant served longest ago), then the highest priority,
-    /// then the oldest. On SQLite the `UPDATE ... WHERE seq = (SELECT ... LIMIT 1) RETURNING`
-    /// runs under the write lock; on PostgreSQL the inner `SELECT` takes the row with `FOR
-    /// UPDATE SKIP LOCKED`, and the claim holds the queue lock so that two workers cannot both
-    /// start a tenant's last job its running-jobs quota allows. No two workers ever claim the
-    /// same attempt.
+    /// then the oldest (see [`pick_sql`]). On SQLite the `UPDATE ... WHERE seq = (SELECT ...)
+    /// RETURNING` runs under the write lock; on PostgreSQL the inner `SELECT` takes the row with
+    /// `FOR UPDATE SKIP LOCKED`, and the claim holds the queue lock so that two workers cannot
+    /// both start a tenant's last job its running-jobs quota allows. Claims therefore never see
+    /// each other's row locks (the one before committed when it let the queue lock go); `SKIP
+    /// LOCKED` passes over rows that other writers hold, such as a cancel. No two workers ever
+    /// claim the same attempt.
+    ///
+    /// On SQLite a claim that waited longer than the busy timeout for the write lock is tried
+    /// again here, after a short backoff ([`busy_backoff`]), up to [`MAX_BUSY_RETRIES`] times and
+    /// for no longer than half the lease, so that a worker under load never sees the database's
+    /// busy error; each retry is counted ([`Store::busy_retries`]). The clock the caller passed is
+    /// moved on by the time spent waiting, so the lease still runs from the claim.
     pub async fn claim_next(
         &self,
         owner: &str,
         lease: Duration,
         now: i64,
     ) -> Result<Option<ClaimedJob>, Error> {
+        let asked = std::time::Instant::now();
+        let mut retries = 0;
+        // Only the transaction is retried: once it committed, the job is this worker's.
+        let claimed = loop {
+            let waited = asked.elapsed();
+            match self.claim_once(owner, lease, now + ms(waited)).await {
+                Err(error)
+                    if is_busy(&error) && retries < MAX_BUSY_RETRIES && waited < lease / 2 =>
+                {
+                    self.count_busy_retry();
+                    tokio::time::sleep(busy_backoff(retries)).await;
+                    retries += 1;
+                }
+                outcome => break outcome?,
+            }
+        };
+        let Some((id, case_json, columns)) = claimed else {
+            return Ok(None);
+        };
+        let row = self.get_job(&id).await?.ok_or(sqlx::Error::RowNotFound)?;
+        Ok(Some(ClaimedJob {
+            row,
+            case_json,
+            gauge_columns: serde_json::from_str(&columns)
+                .map_err(|e| sqlx::Error::Decode(e.into()))?,
+        }))
+    }
+
+    /// One claim transaction: the claimed job's id, case and gauge columns once committed.
+    async fn claim_once(
+        &self,
+        owner: &str,
+        lease: Duration,
+        now: i64,
+    ) -> Result<Option<(String, String, String)>, Error> {
         let mut tx = self.begin_write().await?;
         tx.lock_queue().await?;
         let sql = format!(
@@ -232,12 +348,9 @@ impl Store {
                  lease_expires_at = $2, heartbeat_at = $3, started_at = $3, finished_at = NULL, \
                  updated_at = $3, progress = 0, step = 0, sim_time = 0, dt = NULL, particles = NULL, \
                  eta_seconds = NULL, wall_seconds = NULL, error = NULL, summary_json = NULL \
-             WHERE seq = (SELECT q.seq FROM jobs q WHERE q.status = 'queued' \
-                              AND {RUNNING_OF_TENANT} < {RUNNING_QUOTA} \
-                          ORDER BY {RUNNING_OF_TENANT} ASC, {LAST_START_OF_TENANT} ASC, \
-                                   q.priority DESC, q.seq ASC LIMIT 1{}) \
+             WHERE seq = ({}) \
              RETURNING id, attempts, case_json, gauge_columns",
-            tx.lock_clause(true)
+            pick_sql(tx.lock_clause(true))
         );
         fn read(row: &impl ReadRow) -> Result<(String, i64, String, String), Error> {
             Ok((
@@ -272,13 +385,7 @@ impl Store {
         )
         .await?;
         tx.commit().await?;
-        let row = self.get_job(&id).await?.ok_or(sqlx::Error::RowNotFound)?;
-        Ok(Some(ClaimedJob {
-            row,
-            case_json,
-            gauge_columns: serde_json::from_str(&columns)
-                .map_err(|e| sqlx::Error::Decode(e.into()))?,
-        }))
+        Ok(Some((id, case_json, columns)))
     }
 
     /// Cancels a job: a queued one at once (`cancelled`), a running one by marking it
