@@ -145,15 +145,16 @@ fn combine<const D: usize>(
     (v * through.0 + dv_through * dt, dv, drho)
 }
 
-/// The state of stage s, made where the evaluation reads it.
-struct StageState<'a, const D: usize> {
+/// The state of stage `S`, made where the evaluation reads it. The stage is a constant, so that
+/// each stage's instance has its row of the tableau folded in: no loop over the earlier stages,
+/// no test of a zero weight per particle (the same products and sums, in the same order).
+struct StageState<'a, const D: usize, const S: usize> {
     particles: &'a Particles<D>,
     stages: &'a [Stage<D>],
-    s: usize,
     dt: f64,
 }
 
-impl<const D: usize> StateSource<D> for StageState<'_, D> {
+impl<const D: usize, const S: usize> StateSource<D> for StageState<'_, D, S> {
     fn len(&self) -> usize {
         self.particles.len()
     }
@@ -170,9 +171,9 @@ impl<const D: usize> StateSource<D> for StageState<'_, D> {
             p.velocity[i],
             self.stages,
             i,
-            &A_ROWS[self.s],
-            &ROWS[self.s],
-            self.s,
+            &A_ROWS[S],
+            &ROWS[S],
+            S,
             self.dt,
         );
         (
@@ -181,6 +182,25 @@ impl<const D: usize> StateSource<D> for StageState<'_, D> {
             p.density[i] + drho * self.dt,
         )
     }
+}
+
+/// Stage `S`'s rates at its state, into `stage`.
+fn evaluate_stage<const D: usize, const S: usize>(
+    evaluator: &mut RateEvaluator<D>,
+    particles: &Particles<D>,
+    stages: &[Stage<D>],
+    dt: f64,
+    stage: &mut Stage<D>,
+) {
+    evaluator.evaluate_into(
+        &StageState::<D, S> {
+            particles,
+            stages,
+            dt,
+        },
+        &mut stage.acceleration,
+        &mut stage.density_rate,
+    );
 }
 
 impl<const D: usize> Rkf45<D> {
@@ -218,16 +238,14 @@ impl<const D: usize> Rkf45<D> {
             for s in 1..6 {
                 let (done, rest) = self.stages.split_at_mut(s);
                 let stage = &mut rest[0];
-                evaluator.evaluate_into(
-                    &StageState {
-                        particles,
-                        stages: done,
-                        s,
-                        dt,
-                    },
-                    &mut stage.acceleration,
-                    &mut stage.density_rate,
-                );
+                let evaluate = [
+                    evaluate_stage::<D, 1>,
+                    evaluate_stage::<D, 2>,
+                    evaluate_stage::<D, 3>,
+                    evaluate_stage::<D, 4>,
+                    evaluate_stage::<D, 5>,
+                ][s - 1];
+                evaluate(evaluator, particles, done, dt, stage);
                 evaluations += 1;
             }
             let stages = &self.stages;
