@@ -266,7 +266,6 @@ fn colour_range(values: &[f64], colour: Colour) -> (f64, f64) {
     }
 }
 
-
 /// The part of segment a-b inside the box [lo, hi] (Liang-Barsky), or `None`.
 fn clip(a: (f64, f64), b: (f64, f64), lo: (f64, f64), hi: (f64, f64)) -> Option<[(f64, f64); 2]> {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
