@@ -228,8 +228,15 @@ pub fn estimate_with(case: &Case, rate: Rate, threads: usize) -> Estimate {
     let evaluations = steps.steps as f64 * steps.evaluations_per_step as f64;
     let updates = evaluations * particles.mean;
     let neighbours = (case.smoothing_ratio / rate.smoothing_ratio).powi(case.dimensions as i32);
-    let wall_seconds =
-        evaluations * rate.seconds_per_evaluation + updates * rate.seconds_per_update * neighbours;
+    // No fluid is no per-particle cost, whatever the neighbour ratio (0 x inf would be NaN).
+    let per_particle = if updates > 0.0 {
+        updates * rate.seconds_per_update * neighbours
+    } else {
+        0.0
+    };
+    // A cost past f64 (a smoothing ratio of 1e200, say) is past every limit; JSON has no
+    // infinity, and the API's schema asks for a number.
+    let wall_seconds = (evaluations * rate.seconds_per_evaluation + per_particle).min(f64::MAX);
     Estimate {
         dimensions: case.dimensions,
         particles,

@@ -5,7 +5,7 @@
 use std::fs;
 use std::path::Path;
 
-use jetsph_core::estimate::{particles, steps};
+use jetsph_core::estimate::{estimate_with, particles, steps, Rate};
 use jetsph_core::run::NoObserver;
 use jetsph_core::simulation::Simulation;
 use jetsph_core::{run_case, Case, CaseLimits, RunOptions};
@@ -206,4 +206,29 @@ fn an_estimate_over_the_wall_limit_is_refused_at_the_given_path() {
     );
     assert!(refusal.reason.contains("dx^-3"), "{refusal}");
     assert!(estimate.over_limit(1e9, "max_wall_seconds").is_none());
+}
+
+/// Schemathesis found it: a case with no fluid and a neighbour factor (h/dx of the case over
+/// that of the measurement, to the dimension) that overflows gave 0 x inf = NaN seconds,
+/// written as `null` where the API promises a number.
+#[test]
+fn the_wall_time_is_a_number_for_cases_without_fluid_or_past_f64() {
+    let rate = Rate {
+        seconds_per_evaluation: 0.0,
+        seconds_per_update: 4.4e-7,
+        smoothing_ratio: 1e-200,
+        measured_in_seconds: 0.27,
+    };
+    let dry = estimate_with(&tank(2, json!([]), 0.01), rate, 1);
+    assert!(dry.steps.steps > 0);
+    assert_eq!(dry.fluid_particle_updates, 0.0);
+    assert_eq!(dry.wall_seconds, 0.0);
+    let block = json!([{ "type": "box", "min": [0.0, 0.0], "max": [0.1, 0.1] }]);
+    let wet = estimate_with(&tank(2, block, 0.01), rate, 1);
+    assert!(wet.fluid_particle_updates > 0.0);
+    assert_eq!(wet.wall_seconds, f64::MAX);
+    for estimate in [dry, wet] {
+        let json = serde_json::to_value(&estimate).unwrap();
+        assert!(json["wall_seconds"].is_number(), "{json}");
+    }
 }
