@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use super::tests::on_both_databases;
+use super::tests::{enqueue_as, on_both_databases};
 use super::*;
 use crate::server::time::now_ms;
 
@@ -17,33 +17,7 @@ on_both_databases!(
 );
 
 async fn enqueue_for(store: &Store, tenant: &str, priority: i64) -> String {
-    let id = uuid::Uuid::new_v4().to_string();
-    let job = NewJob {
-        id: &id,
-        case_id: None,
-        name: tenant,
-        dimensions: 2,
-        estimated_particles: 100,
-        priority,
-        idempotency_key: None,
-        request_digest: None,
-        tags: &[],
-        threads: Some(1),
-        max_wall_seconds: 60.0,
-        case_json: "{}",
-        gauge_columns: &["h".to_string()],
-        end_time: 1.0,
-        tenant,
-        output_bytes: 0,
-    };
-    match store
-        .insert_job(&job, 1000, now_ms())
-        .await
-        .expect("insert")
-    {
-        InsertOutcome::Inserted(row) => row.id,
-        _ => panic!("the job was not queued"),
-    }
+    enqueue_as(store, tenant, tenant, priority).await
 }
 
 fn quota(running_jobs: i64) -> Quotas {

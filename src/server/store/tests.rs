@@ -62,6 +62,11 @@ fn no_write() -> ProgressWrite<'static> {
 }
 
 async fn enqueue(store: &Store, name: &str, priority: i64) -> String {
+    enqueue_as(store, name, "default", priority).await
+}
+
+/// Queues a small job named `name` for `tenant`; its id.
+pub(super) async fn enqueue_as(store: &Store, name: &str, tenant: &str, priority: i64) -> String {
     let id = uuid::Uuid::new_v4().to_string();
     let job = NewJob {
         id: &id,
@@ -78,7 +83,7 @@ async fn enqueue(store: &Store, name: &str, priority: i64) -> String {
         case_json: "{}",
         gauge_columns: &["h".to_string()],
         end_time: 1.0,
-        tenant: "default",
+        tenant,
         output_bytes: 0,
     };
     match store
