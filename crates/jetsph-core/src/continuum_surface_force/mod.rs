@@ -39,8 +39,12 @@
 //! and the liquid and its image have one surface. On that surface the wall adhesion of
 //! Brackbill et al. (1992) sets the normal at the wall to n_w cos theta0 + t sin theta0 (n_w the
 //! wall's normal, t the direction along the wall out of the liquid), on the wall's row of
-//! particles (`passes::wetted`): the curvature then turns a contact line that meets the wall
-//! at another angle towards theta0, and a drop that meets it at theta0 is in equilibrium. This
+//! particles (`passes::wetted`), bent by the interface's curvature for the row's height above
+//! the wall (Breinlinger et al. 2013: the angle holds at the wall, and a curved surface's
+//! normal y above it is turned by y kappa / (D - 1)), so that the curvature pass runs a second
+//! time, with the bent normals, wherever a wall set one: the curvature then turns a contact
+//! line that meets the wall at another angle towards theta0, and a drop that meets it at
+//! theta0 is in equilibrium. This
 //! is the adhesion the Lennard-Jones walls lack: without it a drop would keep the 90 degrees of
 //! its mirror image, whatever the wall. `wall_force` counts the Lennard-Jones force only.
 

@@ -4,6 +4,7 @@
 //! threads ever touch one slot and every sum is taken in an order that does not depend on the
 //! thread count.
 
+use rayon::prelude::*;
 use wide::f64x4;
 
 use super::{interface_curvature, reliability, unless_self, SurfaceTension};
@@ -26,6 +27,9 @@ pub(crate) struct Capillary {
     pub colour: Vec<f64x4>,
     /// [n (D lanes), reliability (lane 3)].
     pub normals: Vec<f64x4>,
+    /// For a slot whose normal the walls set (`wetted`): the normal the colour gave it
+    /// [n (D lanes), 1 (lane 3)]; zero for every other slot.
+    pub unwetted: Vec<f64x4>,
     /// After the curvature pass: [interface curvature (1/m), reliability, 0, 0].
     pub curvature: Vec<f64x4>,
     /// The momentum pass's sums: [sum_j V_j W_ij w_j kappa_j, sum_j V_j W_ij w_j, 0, 0].
@@ -56,6 +60,7 @@ impl Capillary {
         for array in [
             &mut self.colour,
             &mut self.normals,
+            &mut self.unwetted,
             &mut self.curvature,
             &mut self.smoothing,
         ] {
@@ -70,10 +75,11 @@ impl Capillary {
         let lists = geometry.lists;
         let colour = SharedSums::of(&mut self.colour);
         let normals = SharedSums::of(&mut self.normals);
+        let unwetted = SharedSums::of(&mut self.unwetted);
         let periodic = geometry.grid.is_periodic();
         // SAFETY (every closure below): the schedule gives each task slots no other task of its
         // colour touches, and finishes a slot only when no pair is left to add to it.
-        lists.in_two_colours(
+        let wetting = lists.in_two_colours(
             wraps,
             |slots| unsafe { colour.clear(slots) },
             |s| {
@@ -85,22 +91,75 @@ impl Capillary {
                     }
                 }
             },
-            |slots| pass.normals(tension, colour, normals, slots),
-            || (),
-            |_, _| (),
+            |slots| pass.normals(tension, colour, normals, unwetted, slots),
+            || false,
+            |a, b| a || b,
         );
-        let curvature = SharedSums::of(&mut self.curvature);
-        let normals = &self.normals;
-        let colour = &self.colour;
+        pass.curvature_pass(tension, &self.normals, &self.colour, &mut self.curvature);
+        if wetting {
+            // The contact angle holds at the wall, not at a particle's height above it: the
+            // normals the walls set are bent by the curvature just found, and the curvature
+            // taken again with them (see `wetted`).
+            let records = geometry.records;
+            let blocks = lanes::blocks::<D>();
+            let (unwetted, curvature, colour) = (&self.unwetted, &self.curvature, &self.colour);
+            self.normals
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(1024)
+                .for_each(|(k, normal)| {
+                    let raw = unwetted[k].to_array();
+                    if raw[3] == 0.0 {
+                        return;
+                    }
+                    let position = lanes::position::<D>(&records[blocks * k..]);
+                    let kappa = curvature[k].to_array()[0];
+                    let depth = tension.profile.depth(lanes::split_sums::<D>(colour[k]).1);
+                    let bend = Bend {
+                        curvature: kappa / (D as f64 - 1.0),
+                        depth,
+                    };
+                    let n = wetted(
+                        Vector(std::array::from_fn(|d| raw[d])),
+                        position,
+                        geometry.faces,
+                        tension,
+                        bend,
+                    );
+                    let mut lanes4 = normal.to_array();
+                    for d in 0..D {
+                        lanes4[d] = n[d];
+                    }
+                    *normal = f64x4::new(lanes4);
+                });
+            pass.curvature_pass(tension, &self.normals, &self.colour, &mut self.curvature);
+        }
+    }
+}
+
+impl<const D: usize, K: Kernel> Pass<'_, D, K> {
+    /// The curvature pass (see the module's text) over `normals`, into `out`.
+    fn curvature_pass(
+        &self,
+        tension: &SurfaceTension,
+        normals: &[f64x4],
+        colour: &[f64x4],
+        out: &mut [f64x4],
+    ) {
+        let lists = self.geometry.lists;
+        let wraps = self.geometry.grid.wraps_last_axis();
+        let periodic = self.geometry.grid.is_periodic();
+        let curvature = SharedSums::of(out);
+        // SAFETY: as in `prepare`.
         lists.in_two_colours(
             wraps,
             |slots| unsafe { curvature.clear(slots) },
             |s| {
                 for k in lists.slab(s) {
                     if periodic {
-                        pass.curvature::<true>(normals, curvature, k, lists.of(s, k));
+                        self.curvature::<true>(normals, curvature, k, lists.of(s, k));
                     } else {
-                        pass.curvature::<false>(normals, curvature, k, lists.of(s, k));
+                        self.curvature::<false>(normals, curvature, k, lists.of(s, k));
                     }
                 }
             },
@@ -126,39 +185,69 @@ impl Capillary {
     }
 }
 
+/// The interface's curvature over D - 1 (1/R for a circle or a sphere of radius R, 1/m) and a
+/// particle's depth below it (m), as `wetted` bends the contact direction with them.
+#[derive(Clone, Copy, Default)]
+pub(crate) struct Bend {
+    pub curvature: f64,
+    pub depth: f64,
+}
+
 /// The wall adhesion of Brackbill et al. (1992): at the wall the normal is n_w cos theta0 +
 /// t sin theta0, the normal of a surface that meets the wall at the static contact angle theta0
 /// (n_w the face's normal, t the normal's own direction along the wall). It is set on the
 /// wall's row of particles, as Brackbill et al. set it in the cells at the wall: wholly up to
 /// dx/2 from the face, where the first row of a lattice sits, and less up to the second row at
 /// 3 dx/2 (`SurfaceTension::wall_row`), so that a particle's normal does not jump as it moves.
-/// A surface that meets the wall at theta0 then keeps the normals of its own shape, and any
-/// other angle gets a curvature that turns it towards theta0. A normal square to the wall (a
-/// film's surface, no contact line) is left as it is.
+///
+/// The angle is the one at the wall, and a particle of the row sits y above it and d below the
+/// interface: on a curved surface its normal is not the contact direction. After Breinlinger,
+/// Polfer, Hashibon & Kraft (2013, J. Comput. Phys. 243:14), who impose the angle at the wall
+/// and turn the normal at a distance y from it by the curvature (cos theta(y) = cos theta0 plus
+/// y kappa / (D - 1)), the direction is bent with the interface's curvature kappa = (D - 1) / R
+/// from the first curvature pass: on the circle (sphere) of radius R that meets the wall at
+/// theta0, centred R cos theta0 below the wall, the level set through a particle at height y
+/// and depth d has the normal n . n_w = (y + R cos theta0) / (R - d) (`bent`; zero curvature
+/// gives the contact direction itself). A cap that meets the wall at theta0 then keeps the
+/// normals of its own shape, and any other angle gets a curvature that turns it towards
+/// theta0. A normal square to the wall (a film's surface, no contact line) is left as it is.
 fn wetted<const D: usize>(
     mut normal: Vector<D>,
     position: Vector<D>,
     faces: &[WallFace<D>],
     tension: &SurfaceTension,
+    bend: Bend,
 ) -> Vector<D> {
     for (f, face) in faces.iter().enumerate() {
         let y = face.distance(position);
         if y >= tension.reach() {
             continue;
         }
+        let share = tension.wall_row(y);
+        if share == 0.0 {
+            continue;
+        }
         let along = normal - face.normal * normal.dot(face.normal);
         let Some(t) = along.normalized() else {
             continue;
         };
-        let cosine = tension.contact_cosine[f];
+        let cosine = bent(tension.contact_cosine[f], y, bend);
         let sine = (1.0 - cosine * cosine).max(0.0).sqrt();
         let wall = face.normal * cosine + t * sine;
-        let share = tension.wall_row(y);
         if let Some(n) = (normal * (1.0 - share) + wall * share).normalized() {
             normal = n;
         }
     }
     normal
+}
+
+/// n . n_w at height y and depth d for a surface that meets the wall at cos theta0 (see
+/// `wetted`): (cos theta0 + y / R) / (1 - d / R), the stretch limited as `interface_curvature`
+/// limits it.
+#[inline(always)]
+fn bent(cosine: f64, y: f64, bend: Bend) -> f64 {
+    let stretch = (1.0 - bend.depth * bend.curvature).max(0.5);
+    ((cosine + y * bend.curvature) / stretch).clamp(-1.0, 1.0)
 }
 
 /// Per axis, the period and its inverse, (0, 0) where the axis is not periodic.
@@ -262,8 +351,10 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
         tension: &SurfaceTension,
         colour: SharedSums,
         normals: SharedSums,
+        unwetted: SharedSums,
         slots: std::ops::Range<usize>,
-    ) {
+    ) -> bool {
+        let mut wetting = false;
         let geometry = self.geometry;
         let blocks = lanes::blocks::<D>();
         let h = geometry.smoothing_length;
@@ -306,10 +397,19 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
             let magnitude = total.norm();
             let w = reliability(magnitude, h);
             let mut normal = [0.0; 4];
+            let mut raw = [0.0; 4];
             if w > 0.0 {
                 let mut n = total * (-1.0 / magnitude);
                 if geometry.screen.near(me.position) {
-                    n = wetted(n, me.position, geometry.faces, tension);
+                    let set = wetted(n, me.position, geometry.faces, tension, Bend::default());
+                    if set.0 != n.0 {
+                        wetting = true;
+                        for d in 0..D {
+                            raw[d] = n[d];
+                        }
+                        raw[3] = 1.0;
+                    }
+                    n = set;
                 }
                 for d in 0..D {
                     normal[d] = n[d];
@@ -319,8 +419,10 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
             unsafe {
                 colour.set(k, lanes::sum_block(gradient, c));
                 normals.set(k, f64x4::new(normal));
+                unwetted.set(k, f64x4::new(raw));
             }
         }
+        wetting
     }
 
     /// Slot k's terms of the reproducing divergence of the normals with each slot it lists,
@@ -535,6 +637,32 @@ mod tests {
             held > 0.5 * laplace && held < 2.0 * laplace,
             "{D}D: {held} against {laplace}"
         );
+    }
+
+    #[test]
+    fn the_contact_direction_is_bent_to_the_normal_of_a_cap_at_its_angle() {
+        use super::{bent, Bend};
+        // A circle (or a sphere's meridian) of radius R meeting the wall y = 0 at theta0 is
+        // centred at y_c = -R cos theta0; the level set d inside it, through height y, has the
+        // normal's wall component (y - y_c) / (R - d).
+        let (radius, y, depth) = (0.01, 0.0005, 0.0006);
+        for theta in [30.0f64, 60.0, 90.0, 120.0, 150.0] {
+            let cosine = theta.to_radians().cos();
+            let bend = Bend {
+                curvature: 1.0 / radius,
+                depth,
+            };
+            let want = (y + radius * cosine) / (radius - depth);
+            assert!((bent(cosine, y, bend) - want).abs() < 1e-12, "{theta}");
+            // Without curvature, the contact direction itself.
+            assert_eq!(bent(cosine, y, Bend::default()), cosine);
+        }
+        // Never past square to the wall.
+        let tight = Bend {
+            curvature: 1.0 / (0.1 * radius),
+            depth: 0.0,
+        };
+        assert_eq!(bent(0.9, y, tight), 1.0);
     }
 
     #[test]
