@@ -15,7 +15,10 @@
 //! `3d`, `dambreak`, `sliding`); a path to a case file runs that case instead; `end=` cuts every
 //! case to that simulated time, and any other `FIELD=VALUE` sets that field of the case's
 //! `time` (`integrator=symplectic`, `cfl=0.2`, `tolerance=1e-3`). Each case runs in a process of its own, so that its peak memory is
-//! its own. A case with gauges also prints their statistics from the last run.
+//! its own. A case with gauges also prints their statistics from the last run. `out=DIR` writes
+//! `summary.json`, `gauges.csv` and CSV frames to `DIR/<case file stem>` (each run over the one
+//! before; exact decimals, so that two builds' results compare bit for bit; the writing is then
+//! in the timings).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -35,6 +38,8 @@ struct Options {
     runs: usize,
     threads: Option<usize>,
     end: Option<f64>,
+    /// Where to write each case's results (`out=DIR`).
+    out: Option<PathBuf>,
     /// `time` fields to set, as `name=value` (`integrator=symplectic`, `cfl=0.2`, ...).
     time: Vec<(String, String)>,
     cases: Vec<PathBuf>,
@@ -45,12 +50,15 @@ fn options(args: &[String]) -> Options {
     let mut words = Vec::new();
     let mut files = Vec::new();
     let mut end = None;
+    let mut out = None;
     let mut time = Vec::new();
     for arg in args.iter().filter(|a| !a.starts_with("--")) {
         if let Ok(n) = arg.parse::<usize>() {
             numbers.push(n);
         } else if let Some(t) = arg.strip_prefix("end=") {
             end = Some(t.parse::<f64>().expect("end=SECONDS"));
+        } else if let Some(dir) = arg.strip_prefix("out=") {
+            out = Some(PathBuf::from(dir));
         } else if let Some((field, value)) = arg.split_once('=') {
             time.push((field.to_string(), value.to_string()));
         } else if arg.ends_with(".json") {
@@ -73,6 +81,7 @@ fn options(args: &[String]) -> Options {
         runs: numbers.first().copied().unwrap_or(3),
         threads: numbers.get(1).copied(),
         end,
+        out,
         time,
         cases,
     }
@@ -123,6 +132,11 @@ fn measure(path: &Path, options: &Options) {
     for run in 0..options.runs {
         let run_options = RunOptions {
             threads: options.threads,
+            out_dir: options
+                .out
+                .as_ref()
+                .map(|dir| dir.join(path.file_stem().unwrap())),
+            write_vtu: false,
             ..Default::default()
         };
         let summary =
