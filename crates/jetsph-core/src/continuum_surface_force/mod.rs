@@ -327,8 +327,9 @@ mod tests {
         // Water, h = 1.3 mm: 0.25 sqrt(1000 * 1.3e-3^3 / (2 pi 0.0728)).
         let dt = capillary_time_step(1.3e-3, 1000.0, 0.0728);
         assert!(
-            (dt - 0.25 * (1000.0 * 1.3e-3f64.powi(3) / (2.0 * 3.141592653589793 * 0.0728)).sqrt())
-                .abs()
+            (dt - 0.25
+                * (1000.0 * 1.3e-3f64.powi(3) / (2.0 * std::f64::consts::PI * 0.0728)).sqrt())
+            .abs()
                 < 1e-15
         );
         assert_eq!(capillary_time_step(1.3e-3, 1000.0, 0.0), f64::INFINITY);
