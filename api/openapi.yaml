@@ -168,7 +168,8 @@ paths:
         still runs. The estimate is the core's (`jetsph_core::estimate`): particles from the
         fill and what the nozzles feed, steps from the solver's own step rule at the fastest
         expected speed, and wall time from the solver's rate measured by this server process
-        (once per dimension, integrator and thread count) on the default threads per job.
+        (once per dimension, integrator, surface force on or off, and thread count) on the
+        default threads per job.
       requestBody:
         required: true
         content:

@@ -13,9 +13,10 @@
 //! - **Wall time** is evaluations times (a fixed cost per evaluation plus a cost per fluid
 //!   particle), both measured on this machine by [`measure`]: a free block of fluid moving at
 //!   Mach 0.1, so that its neighbour lists are rebuilt as often as a jet's, run for a few
-//!   steps at two sizes. [`calibrated`] measures once per process for each dimension,
-//!   integrator and thread count and keeps the result, so the estimate follows the solver as it
-//!   gets faster, and the machine it runs on.
+//!   steps at two sizes, with the case's surface tension switched on or off (the surface force
+//!   adds its colour and curvature passes to every evaluation). [`calibrated`] measures once per
+//!   process for each [`Solver`] and thread count and keeps the result, so the estimate follows
+//!   the solver as it gets faster, and the machine it runs on.
 //!
 //! The residence time of jet fluid is its ballistic stay in the domain: leaving the nozzle with
 //! the upward speed V = U max(0, -direction . g / |g|), it falls back to the domain's floor, H
@@ -250,17 +251,37 @@ pub fn estimate_with(case: &Case, rate: Rate, threads: usize) -> Estimate {
 
 /// The estimate of `case` run on `threads` solver threads, at the rate [`calibrated`] for it.
 pub fn estimate(case: &Case, threads: usize) -> Estimate {
-    let rate = calibrated(case.dimensions, case.time.integrator, threads);
+    let rate = calibrated(Solver::of(case), threads);
     estimate_with(case, rate, threads)
 }
 
-type Key = (usize, IntegratorKind, usize);
+/// What the cost of an evaluation depends on besides the particles and the machine: the
+/// passes an evaluation runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Solver {
+    pub dimensions: usize,
+    pub integrator: IntegratorKind,
+    /// Whether the continuum surface force runs (`fluid.surface_tension` above 0).
+    pub surface_tension: bool,
+}
+
+impl Solver {
+    pub fn of(case: &Case) -> Self {
+        Solver {
+            dimensions: case.dimensions,
+            integrator: case.time.integrator,
+            surface_tension: case.fluid.surface_tension > 0.0,
+        }
+    }
+}
+
+type Key = (Solver, usize);
 
 static CALIBRATED: Mutex<Option<HashMap<Key, Rate>>> = Mutex::new(None);
 
-/// [`measure`], once per process for each dimension, integrator and thread count.
-pub fn calibrated(dimensions: usize, integrator: IntegratorKind, threads: usize) -> Rate {
-    let key = (dimensions, integrator, threads.max(1));
+/// [`measure`], once per process for each solver and thread count.
+pub fn calibrated(solver: Solver, threads: usize) -> Rate {
+    let key = (solver, threads.max(1));
     if let Some(rate) = CALIBRATED
         .lock()
         .ok()
@@ -268,7 +289,7 @@ pub fn calibrated(dimensions: usize, integrator: IntegratorKind, threads: usize)
     {
         return rate;
     }
-    let rate = measure(dimensions, integrator, threads);
+    let rate = measure(solver, threads);
     if let Ok(mut cache) = CALIBRATED.lock() {
         cache.get_or_insert_with(HashMap::new).insert(key, rate);
     }
@@ -288,11 +309,11 @@ fn block_sides(dimensions: usize) -> (usize, usize) {
 /// Measures the solver's rate on this machine: a free block of water moving at Mach 0.1 (so
 /// that its neighbour lists are rebuilt as often as a jet's), stepped for at least 0.1 s at two
 /// sizes; the fixed and per-particle costs of an evaluation are the line through the two.
-pub fn measure(dimensions: usize, integrator: IntegratorKind, threads: usize) -> Rate {
+pub fn measure(solver: Solver, threads: usize) -> Rate {
     let started = Instant::now();
-    let (small, large) = block_sides(dimensions);
-    let (n_small, t_small) = seconds_per_evaluation(dimensions, integrator, threads, small);
-    let (n_large, t_large) = seconds_per_evaluation(dimensions, integrator, threads, large);
+    let (small, large) = block_sides(solver.dimensions);
+    let (n_small, t_small) = seconds_per_evaluation(solver, threads, small);
+    let (n_large, t_large) = seconds_per_evaluation(solver, threads, large);
     let per_update = ((t_large - t_small) / (n_large - n_small)).max(t_large / n_large * 0.5);
     let fixed = (t_small - per_update * n_small).max(0.0);
     Rate {
@@ -305,9 +326,19 @@ pub fn measure(dimensions: usize, integrator: IntegratorKind, threads: usize) ->
 
 const CALIBRATION_SMOOTHING_RATIO: f64 = 1.3;
 
+/// Water's surface tension at 20 C, N/m, for the calibration with the surface force on: the
+/// passes' cost does not depend on sigma, and at 1 cm spacing the capillary step (17 ms) is far
+/// above the Courant step (0.16 ms), so the calibration steps as it does without it.
+const CALIBRATION_SURFACE_TENSION: f64 = 0.0728;
+
 /// The calibration case: a `side`^dimensions block of water at spacing 1 cm, moving at 2 m/s
 /// with c0 = 20 m/s, no gravity and no walls.
-fn calibration_case(dimensions: usize, integrator: IntegratorKind, side: usize) -> Case {
+fn calibration_case(solver: Solver, side: usize) -> Case {
+    let Solver {
+        dimensions,
+        integrator,
+        surface_tension,
+    } = solver;
     let dx = 0.01;
     let extent = side as f64 * dx;
     let mut velocity = vec![0.0; dimensions];
@@ -317,7 +348,11 @@ fn calibration_case(dimensions: usize, integrator: IntegratorKind, side: usize) 
     let value = json!({
         "name": "calibration",
         "dimensions": dimensions,
-        "fluid": { "density": 1000.0, "sound_speed": 20.0 },
+        "fluid": {
+            "density": 1000.0,
+            "sound_speed": 20.0,
+            "surface_tension": if surface_tension { CALIBRATION_SURFACE_TENSION } else { 0.0 },
+        },
         "particle_spacing": dx,
         "smoothing_ratio": CALIBRATION_SMOOTHING_RATIO,
         "fluid_blocks": [{
@@ -339,17 +374,12 @@ fn calibration_case(dimensions: usize, integrator: IntegratorKind, side: usize) 
 }
 
 /// (fluid particles, wall seconds per rate evaluation) for one calibration block.
-fn seconds_per_evaluation(
-    dimensions: usize,
-    integrator: IntegratorKind,
-    threads: usize,
-    side: usize,
-) -> (f64, f64) {
-    let case = calibration_case(dimensions, integrator, side);
+fn seconds_per_evaluation(solver: Solver, threads: usize, side: usize) -> (f64, f64) {
+    let case = calibration_case(solver, side);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
         .build();
-    let run = || match dimensions {
+    let run = || match solver.dimensions {
         2 => time_steps::<2>(&case),
         _ => time_steps::<3>(&case),
     };

@@ -223,6 +223,15 @@ fn rows() -> Vec<Row> {
             "reaches outside walls[0]",
         ),
         row(
+            "a case with no fluid at all (the blocks left out)",
+            edit(tank, |v| {
+                v.as_object_mut().unwrap().remove("fluid_blocks");
+            }),
+            Warned,
+            "fluid_blocks",
+            "the case holds no fluid",
+        ),
+        row(
             "a nozzle three particles across",
             edit(smoke, |v| v["particle_spacing"] = json!(0.0033)),
             Warned,

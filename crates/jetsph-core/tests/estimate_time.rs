@@ -6,7 +6,7 @@
 use std::fs;
 use std::path::Path;
 
-use jetsph_core::estimate::{estimate_with, measure};
+use jetsph_core::estimate::{estimate_with, measure, Solver};
 use jetsph_core::run::NoObserver;
 use jetsph_core::{run_case, Case, CaseLimits, RunOptions};
 use serde_json::{json, Value};
@@ -21,7 +21,7 @@ fn example(name: &str) -> Value {
 fn check(value: &Value) {
     let case = Case::from_value(value, &CaseLimits::default()).unwrap();
     let threads = 2;
-    let rate = measure(case.dimensions, case.time.integrator, threads);
+    let rate = measure(Solver::of(&case), threads);
     let estimate = estimate_with(&case, rate, threads);
     let options = RunOptions {
         threads: Some(threads),
@@ -31,8 +31,13 @@ fn check(value: &Value) {
     let summary = run_case(&case, &options, &mut NoObserver).unwrap();
     let ratio = estimate.wall_seconds / summary.wall_seconds;
     eprintln!(
-        "{}: estimated {:.2} s, measured {:.2} s (ratio {ratio:.2})",
-        case.name, estimate.wall_seconds, summary.wall_seconds
+        "{}: estimated {:.2} s, measured {:.2} s (ratio {ratio:.2}); calibrated at {:.3e} s per \
+         particle update, {:.3e} s per evaluation",
+        case.name,
+        estimate.wall_seconds,
+        summary.wall_seconds,
+        estimate.rate.seconds_per_update,
+        estimate.rate.seconds_per_evaluation,
     );
     assert!(
         (1.0 / 3.0..3.0).contains(&ratio),
@@ -55,4 +60,13 @@ fn the_estimated_wall_time_is_within_a_factor_of_the_measured() {
     round["time"]["end"] = json!(0.06);
     round["time"]["output_interval"] = json!(0.03);
     check(&round);
+    // The smoke jet with water's surface tension: the surface force's colour and curvature
+    // passes run in every evaluation (and a second curvature pass where the wall wets), which
+    // the calibration must count. In this test, not a test of its own: tests of one binary run
+    // side by side, and each must have the cores to itself while it measures.
+    let mut wet = example("smoke-jet-2d.json");
+    wet["fluid"]["surface_tension"] = json!(0.0728);
+    wet["time"]["end"] = json!(0.08);
+    wet["time"]["output_interval"] = json!(0.04);
+    check(&wet);
 }

@@ -100,6 +100,12 @@ pub const CHECKS: &[(&str, &str)] = &[
          (the estimate counts them)",
     ),
     (
+        "fluid at all: a fluid block that the fill gives particles, or an inlet that starts \
+         before `time.end`",
+        "warning without either: the run steps an empty domain to its end and every gauge \
+         measures nothing",
+    ),
+    (
         "a wall's `contact_angle_deg` other than 90 without `fluid.surface_tension`",
         "warning: without surface tension the contact angle changes nothing",
     ),
@@ -141,6 +147,7 @@ impl Findings {
 /// range).
 pub(super) fn check(case: &Case) -> Findings {
     let mut findings = Findings::default();
+    check_fluid(case, &mut findings);
     check_mach(case, &mut findings);
     check_nozzles(case, &mut findings);
     check_blocks(case, &mut findings);
@@ -667,6 +674,25 @@ fn check_gravity(case: &Case, findings: &mut Findings) {
             }
         }
     }
+}
+
+/// A case without fluid is valid (a domain may be filled by a later edit), but its run costs
+/// its steps and answers nothing: most likely the blocks or the inlet were left out by mistake.
+fn check_fluid(case: &Case, findings: &mut Findings) {
+    let fed = case
+        .inlets
+        .iter()
+        .any(|inlet| inlet.start_time < case.time.end);
+    if fed || super::lattice::fluid_block_particles(case) > 0 {
+        return;
+    }
+    findings.warn(
+        "fluid_blocks",
+        "the case holds no fluid: no fluid block gets a particle and no inlet starts before \
+         time.end, so the run steps an empty domain and every gauge measures nothing; add a \
+         fluid block (\"fluid_blocks\": [{\"type\": \"box\", \"min\": ..., \"max\": ...}]) or an \
+         inlet",
+    );
 }
 
 fn check_timing(case: &Case, findings: &mut Findings) {
