@@ -5,6 +5,7 @@
 # every answer (status, content type, headers, body) matches the spec, that routes refuse
 # requests without the token, and that what was created can be read and what was deleted is
 # gone. Bounded to a few minutes (SCHEMATHESIS_SECONDS, default 150, for the fuzzing phase).
+# `scripts/check-api.sh install` installs schemathesis and stops there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,6 +20,10 @@ if ! "$VENV/bin/python" -c "import schemathesis" 2>/dev/null; then
     rm -rf "$VENV"
     python3 -m venv "$VENV"
     "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "schemathesis==$VERSION"
+fi
+# `check-api.sh install` only installs (CI does it while the tests build).
+if [ "${1:-}" = install ]; then
+    exit 0
 fi
 
 # The binary `cargo test` builds (the test profile, with the features the tests unify), so
