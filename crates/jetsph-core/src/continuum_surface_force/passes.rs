@@ -12,7 +12,7 @@ use crate::fluid_rates::{FaceScreen, SharedSums};
 use crate::kernel::Kernel;
 use crate::lanes;
 use crate::lennard_jones::WallFace;
-use crate::neighbours::{CellGrid, NeighbourLists, LANES};
+use crate::neighbours::{CellGrid, Entry, List, NeighbourLists, SlabLists, LANES};
 use crate::vector::Vector;
 
 /// Below this tangential moment (D - 1 with a full support) too few neighbours have reliable
@@ -83,11 +83,20 @@ impl Capillary {
             wraps,
             |slots| unsafe { colour.clear(slots) },
             |s| {
-                for k in lists.slab(s) {
-                    if periodic {
-                        pass.colour::<true>(colour, k, lists.of(s, k));
-                    } else {
-                        pass.colour::<false>(colour, k, lists.of(s, k));
+                // One instance per storage form of the lists and per periodicity.
+                let slots = lists.slab(s);
+                match (lists.slab_lists(s), periodic) {
+                    (SlabLists::Near(slab), true) => {
+                        slots.for_each(|k| pass.colour::<true, _>(colour, k, slab.list(k)))
+                    }
+                    (SlabLists::Near(slab), false) => {
+                        slots.for_each(|k| pass.colour::<false, _>(colour, k, slab.list(k)))
+                    }
+                    (SlabLists::Far(slab), true) => {
+                        slots.for_each(|k| pass.colour::<true, _>(colour, k, slab.list(k)))
+                    }
+                    (SlabLists::Far(slab), false) => {
+                        slots.for_each(|k| pass.colour::<false, _>(colour, k, slab.list(k)))
                     }
                 }
             },
@@ -155,11 +164,20 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
             wraps,
             |slots| unsafe { curvature.clear(slots) },
             |s| {
-                for k in lists.slab(s) {
-                    if periodic {
-                        self.curvature::<true>(normals, curvature, k, lists.of(s, k));
-                    } else {
-                        self.curvature::<false>(normals, curvature, k, lists.of(s, k));
+                let slots = lists.slab(s);
+                let (n, c) = (normals, curvature);
+                match (lists.slab_lists(s), periodic) {
+                    (SlabLists::Near(slab), true) => {
+                        slots.for_each(|k| self.curvature::<true, _>(n, c, k, slab.list(k)))
+                    }
+                    (SlabLists::Near(slab), false) => {
+                        slots.for_each(|k| self.curvature::<false, _>(n, c, k, slab.list(k)))
+                    }
+                    (SlabLists::Far(slab), true) => {
+                        slots.for_each(|k| self.curvature::<true, _>(n, c, k, slab.list(k)))
+                    }
+                    (SlabLists::Far(slab), false) => {
+                        slots.for_each(|k| self.curvature::<false, _>(n, c, k, slab.list(k)))
                     }
                 }
             },
@@ -299,7 +317,12 @@ struct Pass<'a, const D: usize, K: Kernel> {
 impl<const D: usize, K: Kernel> Pass<'_, D, K> {
     /// Slot k's colour and colour gradient terms with each slot it lists.
     #[inline(never)]
-    fn colour<const PERIODIC: bool>(&self, sums: SharedSums, k: usize, list: &[u32]) {
+    fn colour<const PERIODIC: bool, E: Entry>(
+        &self,
+        sums: SharedSums,
+        k: usize,
+        list: List<'_, E>,
+    ) {
         let records = self.geometry.records;
         let blocks = lanes::blocks::<D>();
         let me = lanes::unpack::<D>(&records[blocks * k..]);
@@ -307,8 +330,7 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
         let inverse_rho_i = splat(me.inverse_density);
         let mut gradient = [f64x4::ZERO; D];
         let mut colour = f64x4::ZERO;
-        for chunk in list.chunks_exact(LANES) {
-            let j = [0, 1, 2, 3].map(|l| chunk[l] as usize);
+        for j in list.chunks() {
             // SAFETY: every listed slot has a record (checked when the lists are built).
             let other = unsafe { lanes::gather::<D>(records, j) };
             let r = separation::<D, PERIODIC>(me.position, &other.position, &self.period);
@@ -428,12 +450,12 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
     /// Slot k's terms of the reproducing divergence of the normals with each slot it lists,
     /// over the pairs whose normals are both reliable (weighted by their reliabilities).
     #[inline(never)]
-    fn curvature<const PERIODIC: bool>(
+    fn curvature<const PERIODIC: bool, E: Entry>(
         &self,
         normals: &[f64x4],
         sums: SharedSums,
         k: usize,
-        list: &[u32],
+        list: List<'_, E>,
     ) {
         let mine = normals[k].to_array();
         if mine[3] == 0.0 {
@@ -446,8 +468,7 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
         let splat = f64x4::splat;
         let inverse_rho_i = splat(me.inverse_density);
         let (mut num, mut den) = (f64x4::ZERO, f64x4::ZERO);
-        for chunk in list.chunks_exact(LANES) {
-            let j = [0, 1, 2, 3].map(|l| chunk[l] as usize);
+        for j in list.chunks() {
             // SAFETY: as in `colour`.
             let other = unsafe { lanes::gather::<D>(records, j) };
             let theirs = gather_rows(normals, j);

@@ -8,7 +8,7 @@ use crate::continuum_surface_force::passes::gather_rows;
 use crate::continuum_surface_force::unless_self;
 use crate::kernel::Kernel;
 use crate::lanes;
-use crate::neighbours::{CellGrid, NeighbourLists, LANES};
+use crate::neighbours::{CellGrid, Entry, List, NeighbourLists, SlabLists, LANES};
 use crate::vector::Vector;
 
 /// The pair sums, shared by the threads of one colour: each adds only to the slots of its own
@@ -96,8 +96,17 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         lists: &NeighbourLists<D>,
         s: usize,
     ) {
-        for k in lists.slab(s) {
-            self.pair_sums::<PERIODIC, EXTRAS, SURFACE>(k, lists.of(s, k));
+        match lists.slab_lists(s) {
+            SlabLists::Near(slab) => {
+                for k in lists.slab(s) {
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, _>(k, slab.list(k));
+                }
+            }
+            SlabLists::Far(slab) => {
+                for k in lists.slab(s) {
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, _>(k, slab.list(k));
+                }
+            }
         }
     }
 
@@ -113,10 +122,10 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// is selected, not branched on: whether a pair approaches is a coin toss in a moving flow
     /// (whether beta is zero is the same for every pair, and costs no misprediction).
     #[inline(never)]
-    fn pair_sums<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool>(
+    fn pair_sums<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool, E: Entry>(
         &self,
         k: usize,
-        list: &[u32],
+        list: List<'_, E>,
     ) {
         let model = self.model;
         // m F(r) per pair: the mass is in the kernel.
@@ -164,13 +173,7 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             [0.0; 4]
         };
         let (mut weighted, mut weights) = (f64x4::ZERO, f64x4::ZERO);
-        for chunk in list.chunks_exact(LANES) {
-            let j = [
-                chunk[0] as usize,
-                chunk[1] as usize,
-                chunk[2] as usize,
-                chunk[3] as usize,
-            ];
+        for j in list.chunks() {
             // SAFETY: every listed slot is below the particle count (checked when the lists
             // are built), and `fill` made a record for each.
             let other = unsafe { lanes::gather::<D>(records, j) };

@@ -17,11 +17,13 @@ use rayon::prelude::*;
 
 use crate::vector::Vector;
 
+mod slot_entries;
 #[cfg(test)]
 mod tests;
 mod verlet_lists;
 
-pub use verlet_lists::{NeighbourLists, LANES};
+pub use slot_entries::{Entry, List, Slab};
+pub use verlet_lists::{NeighbourLists, SlabLists, LANES};
 
 /// Cells on each side of a particle's own that a query visits.
 const REACH: isize = 2;

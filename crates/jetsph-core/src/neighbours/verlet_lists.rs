@@ -2,6 +2,7 @@
 
 use rayon::prelude::*;
 
+use super::slot_entries::{Entry, Slab, SlabEntries};
 use super::CellGrid;
 use crate::vector::Vector;
 
@@ -19,8 +20,10 @@ pub const LANES: usize = 4;
 /// the evaluations of a step (two for the symplectic scheme, six for RKF45) and of the steps
 /// after it share one grid search (a step moves a particle a few hundredths of h), and the pair
 /// loop runs over a short list with no distance test to mispredict: beyond the support the
-/// kernel gradient is zero and the pair adds nothing. Entries are slots (places in cell order),
-/// not particle indices, so that data kept in slot order is read nearly sequentially.
+/// kernel gradient is zero and the pair adds nothing. Entries name slots (places in cell order),
+/// not particle indices, so that data kept in slot order is read nearly sequentially; each is
+/// stored in 16 bits as its distance ahead of the slot that lists it where the whole slab's
+/// fit (see `slot_entries`), halving the largest arrays of a run.
 ///
 /// The slots are grouped in slabs, runs of at least two layers of cells along the last axis. A
 /// forward neighbour lies at most two layers further on, so slab s lists slots of slabs s and
@@ -36,7 +39,7 @@ pub struct NeighbourLists<const D: usize> {
     slab_start: Vec<usize>,
     /// Per slab, its slots' lists one after another, each padded to whole lanes with the slot
     /// itself (a pair of a particle with itself adds exactly nothing: r_ij = 0, v_ij = 0).
-    entries: Vec<Vec<u32>>,
+    entries: Vec<SlabEntries>,
     /// Per slot, where its list starts in its slab's entries.
     start: Vec<u32>,
     /// Positions when the lists were built, by slot.
@@ -110,17 +113,24 @@ impl<const D: usize> NeighbourLists<D> {
         self.slab_start[s]..self.slab_start[s + 1]
     }
 
-    /// Slot `k`'s list (a slot of slab `s`), padded with `k` itself to whole lanes.
+    /// The lists of slab `s`'s slots, in the form that slab is stored in: a pair loop matches
+    /// on it once per slab and runs an instance for each form (`Slab::list` gives a slot's).
     #[inline(always)]
-    pub fn of(&self, s: usize, k: usize) -> &[u32] {
-        let entries = &self.entries[s];
-        let begin = self.start[k] as usize;
-        let end = if k + 1 < self.slab_start[s + 1] {
-            self.start[k + 1] as usize
-        } else {
-            entries.len()
-        };
-        &entries[begin..end]
+    pub fn slab_lists(&self, s: usize) -> SlabLists<'_> {
+        let slots = self.slab(s);
+        let starts = &self.start[slots.clone()];
+        match &self.entries[s] {
+            SlabEntries::Near(entries) => SlabLists::Near(Slab {
+                first: slots.start,
+                starts,
+                entries,
+            }),
+            SlabEntries::Far(entries) => SlabLists::Far(Slab {
+                first: slots.start,
+                starts,
+                entries,
+            }),
+        }
     }
 
     /// One pass over every pair in two colours, the schedule every pair loop shares: the even
@@ -196,26 +206,36 @@ impl<const D: usize> NeighbourLists<D> {
             drop_empty_slab_pairs(&mut self.slab_start);
         }
         let count = self.slabs();
-        self.entries.resize_with(count, Vec::new);
+        self.entries.resize_with(count, SlabEntries::default);
         self.start.resize(n, 0);
 
         let radius = self.radius;
         let position_of = &position_of;
         let starts = split_at_bounds(&mut self.start, &self.slab_start);
+        // Each slab is searched into its own narrow storage, kept from build to build (no
+        // allocation once the run has reached its size, and no second copy of any list); where
+        // some slot it would list does not fit, the slab is searched again, wide. That is rare
+        // but for periodic sides, where the first slot across one gives it away.
         self.entries
             .par_iter_mut()
             .zip(starts)
             .zip(self.slab_start.par_windows(2))
             .with_min_len(1)
-            .for_each(|((list, starts), bounds)| {
-                build_slab(
-                    grid,
-                    radius,
-                    position_of,
-                    list,
-                    starts,
-                    bounds[0]..bounds[1],
-                );
+            .for_each(|((entries, starts), bounds)| {
+                let slots = bounds[0]..bounds[1];
+                let mut near = match std::mem::take(entries) {
+                    SlabEntries::Near(near) => near,
+                    SlabEntries::Far(_) => Vec::new(),
+                };
+                if build_slab(grid, radius, position_of, &mut near, starts, slots.clone()) {
+                    *entries = SlabEntries::Near(near);
+                } else {
+                    drop(near);
+                    let mut far = Vec::new();
+                    let fits = build_slab(grid, radius, position_of, &mut far, starts, slots);
+                    assert!(fits, "a slot beyond 32 bits");
+                    *entries = SlabEntries::Far(far);
+                }
             });
         self.check_slabs(n, wraps);
 
@@ -241,10 +261,20 @@ impl<const D: usize> NeighbourLists<D> {
             } else {
                 0
             };
-            self.entries[s].iter().any(|&j| {
-                let j = j as usize;
-                !(j < n && ((lo..hi).contains(&j) || j < wrapped))
-            })
+            let outside = |j: usize| !(j < n && ((lo..hi).contains(&j) || j < wrapped));
+            fn any_outside<E: Entry>(
+                slab: Slab<'_, E>,
+                slots: std::ops::Range<usize>,
+                outside: impl Fn(usize) -> bool,
+            ) -> bool {
+                slots
+                    .into_iter()
+                    .any(|k| slab.list(k).slots().any(&outside))
+            }
+            match self.slab_lists(s) {
+                SlabLists::Near(slab) => any_outside(slab, self.slab(s), outside),
+                SlabLists::Far(slab) => any_outside(slab, self.slab(s), outside),
+            }
         });
         assert!(
             bad.is_none(),
@@ -253,23 +283,27 @@ impl<const D: usize> NeighbourLists<D> {
     }
 }
 
-/// The lists of the slots `slots` of one slab into `list`, each slot's start into `starts`.
+/// The lists of the slots `slots` of one slab into `list`, each slot's start into `starts`;
+/// false, with the lists unfinished, as soon as a candidate cannot be an entry of type `E`.
 // Never inlined: the search shows in a profile under its own name.
 #[inline(never)]
-fn build_slab<const D: usize>(
+fn build_slab<const D: usize, E: Entry>(
     grid: &CellGrid<D>,
     radius: f64,
     position_of: &(impl Fn(usize) -> Vector<D> + Sync),
-    list: &mut Vec<u32>,
+    list: &mut Vec<E>,
     starts: &mut [u32],
     slots: std::ops::Range<usize>,
-) {
+) -> bool {
     let radius_squared = radius * radius;
     list.clear();
     for (start, k) in starts.iter_mut().zip(slots) {
         *start = list.len() as u32;
         let x_k = position_of(k);
         for (candidates, shift) in grid.forward_stencil(x_k, radius, k) {
+            if !E::holds(k, &candidates) {
+                return false;
+            }
             // The distance test passes at random (about one candidate in two in 2D, one in
             // three in 3D): each candidate is written, and the length moves on only if it
             // passed, with no branch to mispredict.
@@ -278,15 +312,24 @@ fn build_slab<const D: usize>(
             let spare = &mut list.spare_capacity_mut()[..candidates.len()];
             let mut found = 0;
             for m in candidates {
-                spare[found].write(m as u32);
+                spare[found].write(E::of(m, k));
                 found += ((x_shifted - position_of(m)).norm_squared() < radius_squared) as usize;
             }
             // SAFETY: the first `found` spare entries were written just above.
             unsafe { list.set_len(list.len() + found) };
         }
         let padded = *start as usize + (list.len() - *start as usize).next_multiple_of(LANES);
-        list.resize(padded, k as u32);
+        list.resize(padded, E::of(k, k));
     }
+    true
+}
+
+/// One slab's lists, borrowed in the form they are stored in (see `slot_entries`).
+pub enum SlabLists<'a> {
+    /// Each entry 16 bits, the distance ahead of its slot.
+    Near(Slab<'a, u16>),
+    /// Each entry the 32-bit slot, where some distance did not fit in 16 bits.
+    Far(Slab<'a, u32>),
 }
 
 /// Drops empty slabs two at a time from the bounds `slab_start` (a run of empty slabs keeps one
@@ -330,7 +373,95 @@ fn split_at_bounds<'a, T>(mut slice: &'a mut [T], bounds: &[usize]) -> Vec<&'a m
 
 #[cfg(test)]
 mod tests {
-    use super::drop_empty_slab_pairs;
+    use super::{drop_empty_slab_pairs, CellGrid, Entry, NeighbourLists, Slab, SlabLists, LANES};
+    use crate::vector::Vector;
+
+    /// Positions scattered over the unit box, from a fixed generator (the tests repeat).
+    fn scattered<const D: usize>(count: usize, mut state: u64) -> Vec<Vector<D>> {
+        (0..count)
+            .map(|_| {
+                let mut x = Vector::<D>::zero();
+                for k in 0..D {
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    x[k] = (state >> 11) as f64 / (1u64 << 53) as f64;
+                }
+                x
+            })
+            .collect()
+    }
+
+    /// Each slot's listed slots (the padding, the slot itself, left out), and how many of
+    /// the slabs are stored wide.
+    fn listed<const D: usize>(lists: &NeighbourLists<D>, count: usize) -> (Vec<Vec<usize>>, usize) {
+        fn add<E: Entry>(slab: Slab<'_, E>, slots: std::ops::Range<usize>, out: &mut [Vec<usize>]) {
+            for k in slots {
+                let list = slab.list(k);
+                assert_eq!(
+                    list.entry_count() % LANES,
+                    0,
+                    "slot {k}'s list is padded to whole lanes"
+                );
+                out[k].extend(list.slots().filter(|&j| j != k));
+            }
+        }
+        let mut out = vec![Vec::new(); count];
+        let mut wide = 0;
+        for s in 0..lists.slabs() {
+            match lists.slab_lists(s) {
+                SlabLists::Near(slab) => add(slab, lists.slab(s), &mut out),
+                SlabLists::Far(slab) => {
+                    wide += 1;
+                    add(slab, lists.slab(s), &mut out)
+                }
+            }
+        }
+        (out, wide)
+    }
+
+    /// Every pair of slots closer than the lists' radius is listed exactly once and no other
+    /// is, over builds of more particles than before (a slab's lists grow) and of fewer
+    /// (they shrink); returns how many slabs were stored wide.
+    fn lists_hold_each_pair_once<const D: usize>(periodic: [bool; D]) -> usize {
+        let (support, skin) = (0.1, 0.01);
+        let radius = support + skin;
+        let mut lists = NeighbourLists::<D>::new(support, skin);
+        let mut grid = CellGrid::new(Vector::zero(), Vector::splat(1.0), radius, periodic).unwrap();
+        let mut wide = 0;
+        for (count, seed) in [(900, 7), (1500, 8), (400, 9)] {
+            let positions = scattered::<D>(count, seed);
+            grid.rebuild(&positions);
+            let order = grid.cell_order().to_vec();
+            let at = |k: usize| positions[order[k] as usize];
+            lists.build(&grid, at);
+            let (listed, wide_slabs) = listed(&lists, count);
+            wide += wide_slabs;
+            for k in 0..count {
+                for j in 0..count {
+                    if j == k {
+                        continue;
+                    }
+                    let r = grid.minimum_image(at(k) - at(j));
+                    let times = listed[k].iter().filter(|&&m| m == j).count()
+                        + listed[j].iter().filter(|&&m| m == k).count();
+                    let expected = usize::from(r.norm_squared() < radius * radius);
+                    assert_eq!(times, expected, "{count} particles: slots {k} and {j}");
+                }
+            }
+        }
+        wide
+    }
+
+    #[test]
+    fn lists_hold_each_pair_once_in_either_form() {
+        // Open axes: every listed slot is a little ahead of its owner, so every slab is narrow.
+        assert_eq!(lists_hold_each_pair_once::<2>([false, false]), 0);
+        assert_eq!(lists_hold_each_pair_once::<3>([false, false, false]), 0);
+        // Across a periodic side a slot lists slots behind it, which only the wide form holds.
+        assert!(lists_hold_each_pair_once::<2>([true, true]) > 0);
+        assert!(lists_hold_each_pair_once::<3>([false, true, true]) > 0);
+    }
 
     #[test]
     fn empty_slabs_are_dropped_in_pairs_so_that_the_others_keep_their_colour() {

@@ -1,0 +1,197 @@
+//! A slab's neighbour lists, stored compactly: each listed slot as its 16-bit distance ahead of
+//! the slot that lists it, or, for a slab where some distance does not fit, as 32-bit slots.
+//!
+//! A slot lists the slots in the forward half of its stencil, which lie at most two layers of
+//! cells further on in cell order (see `NeighbourLists`): a few hundred to some tens of
+//! thousands of slots ahead, within 16 bits on the benchmarks, so the lists take half the
+//! memory. A periodic wrap (a slot listing one behind it) or a layer of more than about twenty
+//! thousand particles gives a distance that does not fit; that slab alone then keeps 32-bit
+//! slots, so no pair is ever lost to the narrower form.
+
+use std::ops::Range;
+
+use super::LANES;
+
+/// How a list entry names the slot it lists.
+pub trait Entry: Copy + Send + Sync + 'static {
+    /// Whether each of `slots` can be an entry in the list of slot `owner`: the search checks
+    /// each range of candidates once, not each candidate.
+    fn holds(owner: usize, slots: &Range<usize>) -> bool;
+    /// The entry naming `slot` in the list of slot `owner` (which `holds` admits).
+    fn of(slot: usize, owner: usize) -> Self;
+    /// The slot this entry names in the list of slot `owner`.
+    fn slot(self, owner: usize) -> usize;
+}
+
+impl Entry for u16 {
+    #[inline(always)]
+    fn holds(owner: usize, slots: &Range<usize>) -> bool {
+        slots.is_empty() || (slots.start >= owner && slots.end - 1 - owner <= u16::MAX as usize)
+    }
+
+    /// A 16-bit entry is the distance ahead of the owner.
+    #[inline(always)]
+    fn of(slot: usize, owner: usize) -> Self {
+        (slot - owner) as u16
+    }
+
+    #[inline(always)]
+    fn slot(self, owner: usize) -> usize {
+        owner + self as usize
+    }
+}
+
+impl Entry for u32 {
+    #[inline(always)]
+    fn holds(_owner: usize, slots: &Range<usize>) -> bool {
+        slots.end <= u32::MAX as usize + 1
+    }
+
+    /// A 32-bit entry is the slot itself.
+    #[inline(always)]
+    fn of(slot: usize, _owner: usize) -> Self {
+        slot as u32
+    }
+
+    #[inline(always)]
+    fn slot(self, _owner: usize) -> usize {
+        self as usize
+    }
+}
+
+/// One slab's lists, in the narrow or the wide form.
+pub enum SlabEntries {
+    Near(Vec<u16>),
+    Far(Vec<u32>),
+}
+
+impl Default for SlabEntries {
+    fn default() -> Self {
+        Self::Near(Vec::new())
+    }
+}
+
+/// A slab's lists in one form, borrowed: slot `first + i`'s list is
+/// `entries[starts[i]..starts[i + 1]]` (the last one's runs to the end).
+#[derive(Clone, Copy)]
+pub struct Slab<'a, E: Entry> {
+    pub(super) first: usize,
+    pub(super) starts: &'a [u32],
+    pub(super) entries: &'a [E],
+}
+
+impl<'a, E: Entry> Slab<'a, E> {
+    /// Slot `k`'s list (a slot of this slab).
+    #[inline(always)]
+    pub fn list(&self, k: usize) -> List<'a, E> {
+        let i = k - self.first;
+        let begin = self.starts[i] as usize;
+        let end = self
+            .starts
+            .get(i + 1)
+            .map_or(self.entries.len(), |&e| e as usize);
+        List {
+            owner: k,
+            entries: &self.entries[begin..end],
+        }
+    }
+}
+
+/// One slot's list, padded with the slot itself to whole lanes.
+#[derive(Clone, Copy)]
+pub struct List<'a, E: Entry> {
+    owner: usize,
+    entries: &'a [E],
+}
+
+impl<'a, E: Entry> List<'a, E> {
+    /// The listed slots, `LANES` at a time.
+    #[inline(always)]
+    pub fn chunks(self) -> impl Iterator<Item = [usize; LANES]> + 'a {
+        let owner = self.owner;
+        self.entries
+            .chunks_exact(LANES)
+            .map(move |c| [0, 1, 2, 3].map(|l| c[l].slot(owner)))
+    }
+
+    /// The listed slots, one at a time.
+    pub fn slots(self) -> impl Iterator<Item = usize> + 'a {
+        let owner = self.owner;
+        self.entries.iter().map(move |e| e.slot(owner))
+    }
+
+    /// How many entries the list holds, padding included.
+    pub fn entry_count(&self) -> usize {
+        self.entries.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `slots` written as entries of `owner`'s list and read back, where `holds` admits them.
+    fn round_trip<E: Entry>(owner: usize, slots: Range<usize>) -> Option<Vec<usize>> {
+        E::holds(owner, &slots).then(|| slots.map(|m| E::of(m, owner).slot(owner)).collect())
+    }
+
+    #[test]
+    fn near_entries_round_trip_every_slot_they_admit() {
+        let owner = 1000;
+        let farthest = owner + u16::MAX as usize;
+        // The owner itself (the padding), the slots just ahead, and up to the farthest a
+        // 16-bit distance reaches.
+        for slots in [
+            owner..owner + 1,
+            owner + 1..owner + 40,
+            farthest - 3..farthest + 1,
+        ] {
+            let expected: Vec<usize> = slots.clone().collect();
+            assert_eq!(
+                round_trip::<u16>(owner, slots.clone()),
+                Some(expected),
+                "{slots:?}"
+            );
+        }
+        assert!(u16::holds(owner, &(5..5)), "an empty range holds");
+    }
+
+    #[test]
+    fn slots_too_far_ahead_or_behind_need_the_wide_form() {
+        let owner = 1000;
+        let beyond = owner + u16::MAX as usize + 1;
+        for slots in [beyond - 2..beyond + 1, owner - 1..owner + 3] {
+            assert_eq!(round_trip::<u16>(owner, slots.clone()), None, "{slots:?}");
+            let expected: Vec<usize> = slots.clone().collect();
+            assert_eq!(
+                round_trip::<u32>(owner, slots.clone()),
+                Some(expected),
+                "{slots:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_slab_gives_each_slot_its_list_lane_by_lane() {
+        // Slot 5 lists 6 and 9 (padded with itself), slot 6 lists 7, 8 and 9, slot 7 nothing.
+        let lists = [vec![5, 6, 9, 5], vec![7, 8, 9, 6], vec![]];
+        let first = 5;
+        let mut starts = Vec::new();
+        let mut entries = Vec::new();
+        for (i, list) in lists.iter().enumerate() {
+            starts.push(entries.len() as u32);
+            entries.extend(list.iter().map(|&m| u16::of(m, first + i)));
+        }
+        let slab = Slab {
+            first,
+            starts: &starts,
+            entries: &entries,
+        };
+        for (i, list) in lists.iter().enumerate() {
+            let k = first + i;
+            let chunks: Vec<[usize; LANES]> = slab.list(k).chunks().collect();
+            assert_eq!(chunks.concat(), *list, "slot {k}");
+            assert_eq!(slab.list(k).slots().collect::<Vec<_>>(), *list, "slot {k}");
+        }
+    }
+}
