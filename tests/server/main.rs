@@ -18,6 +18,7 @@ mod newcomer;
 mod openapi;
 mod quotas;
 mod recovery;
+mod refined_sweeps;
 mod resolution;
 mod s3;
 mod studies;

@@ -1,9 +1,8 @@
 //! Resolution studies through the real server and solver: a study of the smoke jet at three
 //! coarse levels end to end (its table as it fills in, the same numbers as `jetsph study`, its
-//! CSV and plot), a study cancelled while it runs, a sweep of the paper's two plane jets with a
-//! refinement (each angle extrapolated to zero spacing, plotted with error bars), and the
-//! errors of each. Runs are coarse (3 to 6 particles across the nozzle): seconds each. Every
-//! test runs on SQLite and on a real PostgreSQL (`on_both_databases!`).
+//! CSV and plot), a study cancelled while it runs, and the errors of each; the helpers here
+//! also serve `refined_sweeps`. Runs are coarse (3 to 6 particles across the nozzle): seconds
+//! each. Every test runs on SQLite and on a real PostgreSQL (`on_both_databases!`).
 //!
 //! Set `JETSPH_PICTURES_DIR` to keep the PNGs the tests fetch, to look at them.
 
@@ -19,15 +18,14 @@ use server_support::*;
 on_both_databases!(
     a_study_runs_its_levels_and_reports_each_metric_with_its_error_bars,
     a_running_study_is_cancelled_and_studies_page_newest_first,
-    a_sweep_with_a_refinement_extrapolates_each_value_and_plots_error_bars,
     bad_study_requests_are_located_and_queue_nothing,
 );
 
 /// The plots' colours (`plots::LINE_COLOURS`): a study's levels and a sweep's extrapolated
 /// values, a study's Richardson curve and a sweep's finest levels, a study's GCI bar.
-const BLUE: [u8; 3] = [31, 119, 180];
-const RED: [u8; 3] = [214, 39, 40];
-const GREEN: [u8; 3] = [44, 160, 44];
+pub(crate) const BLUE: [u8; 3] = [31, 119, 180];
+pub(crate) const RED: [u8; 3] = [214, 39, 40];
+pub(crate) const GREEN: [u8; 3] = [44, 160, 44];
 
 /// The smoke jet for 0.1 s: the jet meets the wall at about 0.04 s and the fountain climbs
 /// after; gauges sampled every 2.5 ms give the second half 21 samples to average.
@@ -45,7 +43,12 @@ fn smoke_study() -> Value {
     })
 }
 
-async fn created(client: &reqwest::Client, server: &Server, path: &str, body: &Value) -> Value {
+pub(crate) async fn created(
+    client: &reqwest::Client,
+    server: &Server,
+    path: &str,
+    body: &Value,
+) -> Value {
     let response = post(client, server, path, body).await;
     let status = response.status().as_u16();
     let location = response
@@ -61,7 +64,11 @@ async fn created(client: &reqwest::Client, server: &Server, path: &str, body: &V
     value
 }
 
-async fn delete(client: &reqwest::Client, server: &Server, path: &str) -> reqwest::Response {
+pub(crate) async fn delete(
+    client: &reqwest::Client,
+    server: &Server,
+    path: &str,
+) -> reqwest::Response {
     client
         .delete(server.url(path))
         .send()
@@ -69,27 +76,27 @@ async fn delete(client: &reqwest::Client, server: &Server, path: &str) -> reqwes
         .unwrap_or_else(|e| panic!("DELETE {path}: {e}"))
 }
 
-async fn text(client: &reqwest::Client, server: &Server, path: &str) -> String {
+pub(crate) async fn text(client: &reqwest::Client, server: &Server, path: &str) -> String {
     let response = client.get(server.url(path)).send().await.expect("GET");
     assert_eq!(response.status().as_u16(), 200, "GET {path}");
     response.text().await.expect("a body")
 }
 
 /// A decoded PNG: its size and RGB pixels.
-struct Picture {
-    width: usize,
-    height: usize,
+pub(crate) struct Picture {
+    pub(crate) width: usize,
+    pub(crate) height: usize,
     rgb: Vec<u8>,
 }
 
 impl Picture {
-    fn count(&self, colour: [u8; 3]) -> usize {
+    pub(crate) fn count(&self, colour: [u8; 3]) -> usize {
         self.rgb.chunks_exact(3).filter(|p| *p == colour).count()
     }
 
     /// The longest vertical run of `colour` in any column: an error bar is one, a marker (10
     /// pixels across) or a line between points is not.
-    fn longest_vertical_run(&self, colour: [u8; 3]) -> usize {
+    pub(crate) fn longest_vertical_run(&self, colour: [u8; 3]) -> usize {
         let mut longest = 0;
         for x in 0..self.width {
             let mut run = 0;
@@ -108,7 +115,12 @@ impl Picture {
 }
 
 /// Fetches and decodes a PNG (see [`png_bytes`]).
-async fn picture(client: &reqwest::Client, server: &Server, path: &str, keep_as: &str) -> Picture {
+pub(crate) async fn picture(
+    client: &reqwest::Client,
+    server: &Server,
+    path: &str,
+    keep_as: &str,
+) -> Picture {
     let bytes = png_bytes(client, server, path, keep_as).await;
     let mut reader = png::Decoder::new(&bytes[..]).read_info().expect("a PNG");
     let mut rgb = vec![0; reader.output_buffer_size()];
@@ -123,7 +135,7 @@ async fn picture(client: &reqwest::Client, server: &Server, path: &str, keep_as:
 }
 
 /// Polls `path` until its `status` is no longer queued or running; returns every body seen.
-async fn poll_until_done(
+pub(crate) async fn poll_until_done(
     client: &reqwest::Client,
     server: &Server,
     path: &str,
@@ -148,7 +160,7 @@ async fn poll_until_done(
     }
 }
 
-fn number(v: &Value) -> f64 {
+pub(crate) fn number(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
 
@@ -515,150 +527,6 @@ async fn a_running_study_is_cancelled_and_studies_page_newest_first(db: Db) {
     assert_eq!(listed["studies"], json!([]), "{listed}");
     let jobs = get_json(&client, &server, "/v1/jobs").await;
     assert_eq!(jobs["jobs"], json!([]), "{jobs}");
-}
-
-async fn a_sweep_with_a_refinement_extrapolates_each_value_and_plots_error_bars(db: Db) {
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let server = Server::start_with(&db, dir.path(), &[]);
-    let client = client();
-
-    // The paper's two plane jets, 20 and 30 degrees to the vertical, at 3, 4 and 6 particles
-    // across, for 12 nozzle times: the fountain forms, and its height converges (monotonically
-    // at 30 degrees, oscillating at 20 at these levels).
-    let sweep = created(
-        &client,
-        &server,
-        "/v1/sweeps",
-        &json!({
-            "template": "plane_jet",
-            "parameters": {"duration": 12, "frames": 2},
-            "parameter": "angle_to_vertical_deg",
-            "values": [20, 30],
-            "refine": {"parameter": "particles_across", "values": [3, 4, 6]},
-            "metrics": ["fountain.max", "wall_force.x.mean"],
-        }),
-    )
-    .await;
-    let id = sweep["id"].as_str().expect("an id").to_string();
-    assert_eq!(sweep["refine"]["values"], json!([3.0, 4.0, 6.0]), "{sweep}");
-    assert_eq!(
-        sweep["metrics"],
-        json!(["fountain.max", "wall_force.x.mean"])
-    );
-    assert_eq!(sweep["parameters"]["duration"], 12);
-    let rows = sweep["rows"].as_array().expect("rows");
-    assert_eq!(rows.len(), 2, "{sweep}");
-    assert_eq!(rows[0]["levels"].as_array().map(Vec::len), Some(3));
-    let tagged = get_json(&client, &server, &format!("/v1/jobs?tag=sweep:{id}")).await;
-    assert_eq!(tagged["jobs"].as_array().map(Vec::len), Some(6), "{tagged}");
-    // Each value is a study of its own, which says where it belongs.
-    let study_id = rows[1]["study_id"].as_str().expect("a study").to_string();
-    let study = get_json(&client, &server, &format!("/v1/studies/{study_id}")).await;
-    assert_eq!(study["sweep"]["id"], id.as_str(), "{study}");
-    assert_eq!(study["sweep"]["value"], 30);
-    assert_eq!(study["request"]["parameters"]["angle_to_vertical_deg"], 30);
-    let response = delete(&client, &server, &format!("/v1/studies/{study_id}")).await;
-    expect_error(response, 409, "conflict").await;
-
-    let seen = poll_until_done(
-        &client,
-        &server,
-        &format!("/v1/sweeps/{id}"),
-        Duration::from_secs(240),
-    )
-    .await;
-    let sweep = seen.last().expect("a poll").clone();
-    assert_eq!(sweep["status"], "succeeded", "{sweep}\n{}", server.log());
-    assert_eq!(sweep["counts"]["succeeded"], 6);
-    let mut barred = 0;
-    for (row, angle) in sweep["rows"].as_array().expect("rows").iter().zip([20, 30]) {
-        assert_eq!(row["value"], angle);
-        assert_eq!(row["status"], "succeeded");
-        let height = &row["results"]["fountain.max"];
-        assert_eq!(height["unit"], "m");
-        assert!(number(&height["finest_value"]) > 0.0, "{row}");
-        assert!(
-            (number(&height["finest_spacing"]) - 0.01 / 6.0).abs() < 1e-12,
-            "{row}"
-        );
-        if let (Some(_), Some(u)) = (
-            height["extrapolated_value"].as_f64(),
-            height["discretisation_uncertainty"].as_f64(),
-        ) {
-            assert!(u > 0.0, "{row}");
-            barred += 1;
-        }
-        let force = &row["results"]["wall_force.x.mean"];
-        assert!(number(&force["statistical_uncertainty"]) > 0.0, "{row}");
-    }
-    assert!(barred >= 1, "no angle gave an extrapolation: {sweep}");
-    // The two studies of the sweep are the angles' own: the same table either way.
-    let study = get_json(&client, &server, &format!("/v1/studies/{study_id}")).await;
-    let from_study = &study["metrics"][0];
-    let from_sweep = &sweep["rows"][1]["results"]["fountain.max"];
-    assert_eq!(
-        from_study["convergence"]["extrapolated_value"],
-        from_sweep["extrapolated_value"]
-    );
-
-    let csv = text(&client, &server, &format!("/v1/sweeps/{id}?format=csv")).await;
-    let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines.len(), 3, "{csv}");
-    assert!(
-        lines[0].starts_with(
-            "index,angle_to_vertical_deg,study_id,status,fountain.max.extrapolated,\
-             fountain.max.discretisation_uncertainty,fountain.max.gci_fine"
-        ),
-        "{csv}"
-    );
-    assert!(
-        lines[2].starts_with(&format!("1,30,{study_id},succeeded,")),
-        "{csv}"
-    );
-
-    // The plot: extrapolated values with their uncertainty as error bars (blue), beside the
-    // finest levels (red, open).
-    let plot = picture(
-        &client,
-        &server,
-        &format!("/v1/sweeps/{id}/plot.png?metric=fountain.max"),
-        "refined-sweep-fountain-max.png",
-    )
-    .await;
-    assert_eq!((plot.width, plot.height), (800, 500));
-    assert!(plot.count(RED) > 40, "the finest levels' markers");
-    assert!(
-        plot.longest_vertical_run(BLUE) > 15,
-        "an error bar on an extrapolated value"
-    );
-    let error = expect_error(
-        client
-            .get(server.url(&format!("/v1/sweeps/{id}/plot.png?metric=fountain.last")))
-            .send()
-            .await
-            .expect("GET"),
-        422,
-        "unknown_metric",
-    )
-    .await;
-    assert_eq!(paths(&error), ["metric"]);
-
-    let listed = get_json(&client, &server, "/v1/sweeps").await;
-    assert_eq!(listed["sweeps"][0]["id"], id.as_str());
-    assert_eq!(listed["sweeps"][0]["counts"]["succeeded"], 6, "{listed}");
-    assert_eq!(listed["sweeps"][0]["values"], json!([20, 30]));
-
-    // Deleting the sweep takes its studies and their jobs.
-    let response = delete(&client, &server, &format!("/v1/sweeps/{id}")).await;
-    assert_eq!(response.status().as_u16(), 204);
-    let response = client
-        .get(server.url(&format!("/v1/studies/{study_id}")))
-        .send()
-        .await
-        .expect("GET");
-    expect_error(response, 404, "not_found").await;
-    let tagged = get_json(&client, &server, &format!("/v1/jobs?tag=sweep:{id}")).await;
-    assert_eq!(tagged["jobs"], json!([]), "{tagged}");
 }
 
 async fn bad_study_requests_are_located_and_queue_nothing(db: Db) {
