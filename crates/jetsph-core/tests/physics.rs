@@ -336,6 +336,36 @@ fn results_are_bit_identical_at_one_and_two_threads() {
 }
 
 #[test]
+fn a_nozzle_that_opens_later_starts_from_an_empty_domain() {
+    // No particle until the nozzle opens: the rates are evaluated over no particles first,
+    // and the jet then fills in as it would from the start.
+    let mut value = example("smoke-jet-2d.json");
+    value["time"] = json!({"end": 0.01, "integrator": "symplectic"});
+    let from_the_start = case(&value);
+    value["inlets"][0]["start_time"] = json!(0.005);
+    let late = case(&value);
+    let run = |case: &Case| {
+        run_case(
+            case,
+            &RunOptions::default(),
+            &mut jetsph_core::run::NoObserver,
+        )
+        .unwrap()
+    };
+    let (early, later) = (run(&from_the_start), run(&late));
+    for summary in [&early, &later] {
+        assert_eq!(summary.status, RunStatus::Completed, "{:?}", summary.error);
+    }
+    // Open for half the time, the late nozzle has fed about half the particles.
+    let fed = later.particles_injected as f64 / early.particles_injected as f64;
+    assert!(
+        later.particles_final > 0 && (0.3..0.7).contains(&fed),
+        "{} particles, {fed} of the early nozzle's",
+        later.particles_final
+    );
+}
+
+#[test]
 fn a_diverging_run_fails_with_a_reason() {
     // A dam break with a sound speed far below the flow's speed cannot stay weakly compressible;
     // the case checks refuse it before it runs (Mach 8).

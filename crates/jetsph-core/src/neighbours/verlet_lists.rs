@@ -53,8 +53,10 @@ impl<const D: usize> NeighbourLists<D> {
         Self {
             skin,
             radius: support + skin,
+            // One empty slab until the first build: a pair loop may run before any particle
+            // exists (a nozzle that opens later), and each slab has its entries.
             slab_start: vec![0, 0],
-            entries: Vec::new(),
+            entries: vec![SlabEntries::default()],
             start: Vec::new(),
             reference: Vec::new(),
             builds: 0,
