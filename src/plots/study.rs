@@ -66,13 +66,11 @@ pub fn study_png(
         .collect();
     let convergence = result.convergence.as_ref();
     // Celik's phi_ext of an oscillating series is no limit (it can fall outside every level), so
-    // only a monotone one is drawn at h = 0.
-    let extrapolated = convergence
-        .filter(|c| c.convergence == Convergence::Monotone)
-        .and_then(|c| c.extrapolated_value);
-    // The curve is the model behind a monotone extrapolation; an oscillating series has none.
-    let curve: Vec<(f64, f64)> = match (convergence, extrapolated, result.finest) {
-        (Some(c), Some(phi_ext), Some(finest)) if c.convergence == Convergence::Monotone => {
+    // only a monotone one is drawn at h = 0, with the curve of the model behind it.
+    let monotone = convergence.filter(|c| c.convergence == Convergence::Monotone);
+    let extrapolated = monotone.and_then(|c| c.extrapolated_value);
+    let curve: Vec<(f64, f64)> = match (monotone, extrapolated, result.finest) {
+        (Some(c), Some(phi_ext), Some(finest)) => {
             let p = c.observed_order.unwrap_or(1.0);
             let h_max = result
                 .levels

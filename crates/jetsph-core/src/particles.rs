@@ -58,17 +58,6 @@ impl<const D: usize> Particles<D> {
         self.id.push(id);
     }
 
-    /// Makes room for exactly `additional` more particles (a block's lattice, counted before
-    /// it is placed), where pushing one by one would grow each array by doubling and keep up
-    /// to half of it spare for the whole run.
-    pub fn reserve_exact(&mut self, additional: usize) {
-        self.position.reserve_exact(additional);
-        self.velocity.reserve_exact(additional);
-        self.density.reserve_exact(additional);
-        self.role.reserve_exact(additional);
-        self.id.reserve_exact(additional);
-    }
-
     /// Keeps the particles for which `keep(i)` is true, in order; returns how many went.
     pub fn retain(&mut self, mut keep: impl FnMut(usize) -> bool) -> usize {
         let n = self.len();

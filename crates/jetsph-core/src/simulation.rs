@@ -213,7 +213,6 @@ impl<const D: usize> Simulation<D> {
                     .fold(f64::NEG_INFINITY, f64::max)
                     + 0.5 * dx
             });
-            self.particles.reserve_exact(nodes.len());
             for x in nodes {
                 let mut v = velocity;
                 if let Some(g) = gradient {

@@ -214,10 +214,12 @@ impl<const D: usize> NeighbourLists<D> {
         let radius = self.radius;
         let position_of = &position_of;
         let starts = split_at_bounds(&mut self.start, &self.slab_start);
-        // Each slab is searched into its own narrow storage, kept from build to build (no
-        // allocation once the run has reached its size, and no second copy of any list); where
-        // some slot it would list does not fit, the slab is searched again, wide. That is rare
-        // but for periodic sides, where the first slot across one gives it away.
+        // Each slab is searched into its own storage, kept from build to build (no allocation
+        // once the run has reached its size, and no second copy of any list). A narrow slab
+        // where some slot it would list does not fit is searched again, wide, and stays wide:
+        // that is a periodic side's slab, whose slots across the side never fit, and searching
+        // it narrow on every build would throw that search away each time. Either form lists
+        // the same slots in the same order, so the sums do not depend on it.
         self.entries
             .par_iter_mut()
             .zip(starts)
@@ -225,19 +227,19 @@ impl<const D: usize> NeighbourLists<D> {
             .with_min_len(1)
             .for_each(|((entries, starts), bounds)| {
                 let slots = bounds[0]..bounds[1];
-                let mut near = match std::mem::take(entries) {
-                    SlabEntries::Near(near) => near,
-                    SlabEntries::Far(_) => Vec::new(),
+                let mut far = match std::mem::take(entries) {
+                    SlabEntries::Near(mut near) => {
+                        if build_slab(grid, radius, position_of, &mut near, starts, slots.clone()) {
+                            *entries = SlabEntries::Near(near);
+                            return;
+                        }
+                        Vec::new()
+                    }
+                    SlabEntries::Far(far) => far,
                 };
-                if build_slab(grid, radius, position_of, &mut near, starts, slots.clone()) {
-                    *entries = SlabEntries::Near(near);
-                } else {
-                    drop(near);
-                    let mut far = Vec::new();
-                    let fits = build_slab(grid, radius, position_of, &mut far, starts, slots);
-                    assert!(fits, "a slot beyond 32 bits");
-                    *entries = SlabEntries::Far(far);
-                }
+                let fits = build_slab(grid, radius, position_of, &mut far, starts, slots);
+                assert!(fits, "a slot beyond 32 bits");
+                *entries = SlabEntries::Far(far);
             });
         self.check_slabs(n, wraps);
 
