@@ -1,7 +1,9 @@
 //! Solver speed on the best CPU peer's standard dam breaks (`bench-dambreak-2d.json`, about
 //! 99,000 fluid particles, and `bench-dambreak-3d.json`, about 130,000) and on the same columns
 //! in a developed flow (`benches/cases/bench-sliding-*.json`: they slide along the floor, so the
-//! neighbour lists are rebuilt every few steps as in a splash).
+//! neighbour lists are rebuilt every few steps as in a splash), and on a small case
+//! (`benches/cases/bench-small-2d.json`: the 2D column at spacing 0.02 m, 5,000 fluid particles,
+//! RKF45), where a step's passes and the threads' synchronisation weigh against its pair sums.
 //!
 //! Two measures, as the peer's and as a user's:
 //! - fluid particle updates per second: fluid particles times rate evaluations, per second of
@@ -12,7 +14,7 @@
 //! `cargo bench -p jetsph-core --bench throughput [-- RUNS [THREADS]] [WORD ...] [CASE.json]
 //! [end=SECONDS] [FIELD=VALUE ...]` prints each run, the medians, and the whole process's peak
 //! memory per particle. A word keeps only the built-in cases whose name contains it (`2d`,
-//! `3d`, `dambreak`, `sliding`); a path to a case file runs that case instead; `end=` cuts every
+//! `3d`, `dambreak`, `sliding`, `small`); a path to a case file runs that case instead; `end=` cuts every
 //! case to that simulated time, and any other `FIELD=VALUE` sets that field of the case's
 //! `time` (`integrator=symplectic`, `cfl=0.2`, `tolerance=1e-3`). Each case runs in a process of its own, so that its peak memory is
 //! its own. A case with gauges also prints their statistics from the last run. `out=DIR` writes
@@ -27,7 +29,8 @@ use jetsph_core::case::CaseLimits;
 use jetsph_core::{run_case, Case, RunOptions, RunStatus};
 
 /// The built-in cases, smallest first.
-const CASES: [&str; 4] = [
+const CASES: [&str; 5] = [
+    "crates/jetsph-core/benches/cases/bench-small-2d.json",
     "examples/cases/bench-dambreak-2d.json",
     "crates/jetsph-core/benches/cases/bench-sliding-2d.json",
     "examples/cases/bench-dambreak-3d.json",

@@ -279,11 +279,14 @@ impl<const D: usize> Simulation<D> {
     /// changes. Then the storage is sorted by cell, a gather of every array that keeps
     /// neighbours next to each other in memory and the lists nearly sequential, and the lists
     /// are rebuilt on the grid the sort made.
+    ///
+    /// The lists are stale here only when the last step's survey found a particle out of their
+    /// reach (`DriftCheck`, the test of `RateEvaluator::lists_hold` on the same positions) or
+    /// the particle set changed (the lists were invalidated), so they never hold and are not
+    /// tested again: that would be one more pass over the particles for every rebuild.
     fn refresh_neighbours(&mut self) {
         self.lists_stale = false;
-        if self.evaluator.lists_hold(&self.particles.position) {
-            return;
-        }
+        debug_assert!(!self.evaluator.lists_hold(&self.particles.position));
         self.evaluator.grid.rebuild(&self.particles.position);
         let scratch_bytes = self.particles.len() * Particles::<D>::SCRATCH_BYTES_PER_PARTICLE;
         let (order, scratch) = self.evaluator.cell_order_and_scratch(scratch_bytes);
