@@ -3,11 +3,8 @@
 //! The count changes as nozzles feed particles and outflow removes them; every array keeps its
 //! capacity, and reordering goes through memory the caller lends (the rate evaluator's records,
 //! which the next evaluation refills), so a step allocates nothing once the run has reached its
-//! largest size and reordering keeps no spare copy of any array. The rates are not stored here:
-//! they belong to the evaluation that made them (see `fluid_rates`) and to the scheme that
-//! combines them. RKF45 writes a try's new state into arrays of its own and swaps them with
-//! these when the try is accepted (see `integrators::rkf45`), so an array's buffer may change
-//! from step to step; its contents are the particles' state all the same.
+//! largest size and no spare copy of any array is kept. The rates are not stored here: they belong to the
+//! evaluation that made them (see `fluid_rates`) and to the scheme that combines them.
 
 use std::mem::MaybeUninit;
 
