@@ -341,7 +341,7 @@ impl<const D: usize> Simulation<D> {
             ..
         } = &mut self.particles;
         // In chunks, so that each is a plain loop with its findings in registers.
-        const CHUNK: usize = 4096;
+        const CHUNK: usize = 1024;
         position
             .par_chunks_mut(CHUNK)
             .zip(velocity.par_chunks(CHUNK))

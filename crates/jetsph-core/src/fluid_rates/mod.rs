@@ -290,7 +290,7 @@ impl<const D: usize> RateEvaluator<D> {
                 .par_chunks_mut(blocks)
                 .zip(self.sums.par_iter())
                 .zip(reference.par_iter())
-                .with_min_len(1024)
+                .with_min_len(256)
                 .map(|((record, sum), reference)| {
                     let me = lanes::unpack::<D>(&*record);
                     let (a, drho) = lanes::split_sums::<D>(*sum);

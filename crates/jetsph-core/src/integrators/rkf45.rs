@@ -289,7 +289,7 @@ impl<const D: usize> Rkf45<D> {
             let p = &*particles;
             let error = (0..n)
                 .into_par_iter()
-                .with_min_len(2048)
+                .with_min_len(512)
                 .filter(|&i| p.role[i] == Role::Fluid)
                 .map(|i| {
                     // SAFETY: i < n, the stages' length (checked above).
@@ -315,7 +315,7 @@ impl<const D: usize> Rkf45<D> {
                     .zip(density.par_iter_mut())
                     .zip(role.par_iter())
                     .enumerate()
-                    .with_min_len(2048)
+                    .with_min_len(512)
                     .for_each(|(i, (((x, v), rho), role))| {
                         // SAFETY: as above (i < n: one entry of each particle array).
                         let (dx, dv, drho) =

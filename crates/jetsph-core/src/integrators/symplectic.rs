@@ -65,7 +65,7 @@ impl<const D: usize> Symplectic<D> {
             .zip(density.par_iter_mut())
             .zip(role.par_iter())
             .enumerate()
-            .with_min_len(2048)
+            .with_min_len(512)
             .for_each(|(i, (((x, v), rho), role))| {
                 let (half_acceleration, half_density_rate) = midpoint.of(i);
                 let v_start = *v;
