@@ -283,10 +283,13 @@ impl<const D: usize> Simulation<D> {
     /// The lists are stale here only when the last step's survey found a particle out of their
     /// reach (`DriftCheck`, the test of `RateEvaluator::lists_hold` on the same positions) or
     /// the particle set changed (the lists were invalidated), so they never hold and are not
-    /// tested again: that would be one more pass over the particles for every rebuild.
+    /// tested again: that would be one more pass over the particles for every rebuild. (Lists
+    /// of no particles always hold, as before a nozzle opens; rebuilding them costs nothing.)
     fn refresh_neighbours(&mut self) {
         self.lists_stale = false;
-        debug_assert!(!self.evaluator.lists_hold(&self.particles.position));
+        debug_assert!(
+            self.particles.len() == 0 || !self.evaluator.lists_hold(&self.particles.position)
+        );
         self.evaluator.grid.rebuild(&self.particles.position);
         let scratch_bytes = self.particles.len() * Particles::<D>::SCRATCH_BYTES_PER_PARTICLE;
         let (order, scratch) = self.evaluator.cell_order_and_scratch(scratch_bytes);
