@@ -244,16 +244,20 @@ async fn cases_and_sweeps_are_deleted_and_retention_removes_old_results() {
             .send()
             .await
             .expect("GET");
-        if response.status() == 404 {
+        // The row goes first and the folder just after it (`services::retention`), so the
+        // API may answer 404 a moment before the files are gone: wait for both.
+        let folder = server.data_dir.join("jobs").join(&job_id);
+        if response.status() == 404 && !folder.exists() {
             break;
         }
         assert!(
             Instant::now() < deadline,
-            "retention did not remove the job"
+            "retention did not remove the job (status {}, folder left: {})",
+            response.status(),
+            folder.exists()
         );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    assert!(!server.data_dir.join("jobs").join(&job_id).exists());
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

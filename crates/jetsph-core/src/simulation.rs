@@ -288,7 +288,7 @@ impl<const D: usize> Simulation<D> {
     fn refresh_neighbours(&mut self) {
         self.lists_stale = false;
         debug_assert!(
-            self.particles.len() == 0 || !self.evaluator.lists_hold(&self.particles.position)
+            self.particles.is_empty() || !self.evaluator.lists_hold(&self.particles.position)
         );
         self.evaluator.grid.rebuild(&self.particles.position);
         let scratch_bytes = self.particles.len() * Particles::<D>::SCRATCH_BYTES_PER_PARTICLE;
