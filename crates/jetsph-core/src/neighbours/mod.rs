@@ -147,17 +147,11 @@ impl<const D: usize> CellGrid<D> {
         for k in 0..D {
             let f = ((position[k] - self.origin[k]) * self.inverse_cell_size[k]).floor();
             // Particles outside a non-periodic grid are kept in the edge cells: the distance
-            // test still decides, so results stay exact. A NaN goes to cell 0. The clamp is
-            // taken in floating point, so that the conversion needs no saturation (a cell's
-            // coordinates are taken for every particle of every grid build and list search).
-            let last = self.cells[k] - 1;
-            c[k] = if f >= last as f64 {
-                last
-            } else if f > 0.0 {
-                // SAFETY: f is a whole number in (0, last), so it is a usize exactly.
-                unsafe { f.to_int_unchecked::<usize>() }
-            } else {
+            // test still decides, so results stay exact.
+            c[k] = if f <= 0.0 {
                 0
+            } else {
+                (f as usize).min(self.cells[k] - 1)
             };
         }
         c
