@@ -129,9 +129,8 @@ pub(super) fn fill<const D: usize, S: StateSource<D>>(
         .par_chunks_mut(blocks)
         .zip(order.par_iter())
         .enumerate()
-        // A few microseconds of packing a task: a jet of a thousand or two particles still
-        // splits across both threads (at 1024, the fill of every evaluation ran on one and the
-        // other waited); the RKF45 and symplectic updates and the survey take 512 and 1024.
+        // A few microseconds of packing a task, so that a jet of a thousand or two particles
+        // still splits across both threads (at 1024 every evaluation's fill ran on one).
         .with_min_len(256)
         .any(|(k, (record, &i))| {
             let x = state.state(i as usize);
