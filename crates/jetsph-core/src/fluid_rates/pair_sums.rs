@@ -91,6 +91,10 @@ pub(super) struct PairCapillary<'a> {
 
 impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// The pairs listed by the slots of slab `s`.
+    // One function per slab with each particle's sums inlined into its loop, so that the
+    // constants of the pair terms (the kernel's, the viscosity's, their splats) are made once
+    // per slab, not once per particle; never inlined itself, so that it shows in a profile.
+    #[inline(never)]
     pub(super) fn slab<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool>(
         &self,
         lists: &NeighbourLists<D>,
@@ -121,7 +125,7 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// the kernel and the artificial viscosity's 1 / ((r^2 + eta^2) rho_mean), and the viscosity
     /// is selected, not branched on: whether a pair approaches is a coin toss in a moving flow
     /// (whether beta is zero is the same for every pair, and costs no misprediction).
-    #[inline(never)]
+    #[inline(always)]
     fn pair_sums<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool, E: Entry>(
         &self,
         k: usize,
