@@ -130,11 +130,15 @@ pub struct RateBounds {
 }
 
 impl RateBounds {
+    /// Each bound the larger of the two. A NaN in `other` is passed over, as `f64::max` passes
+    /// it; `self` is never NaN (bounds start from `OwnTerms::none`, finite, and only ever take
+    /// a larger number), so one comparison serves where `f64::max` tests both for NaN.
     fn max(self, other: Self) -> Self {
+        let larger = |mine: f64, theirs: f64| if theirs > mine { theirs } else { mine };
         Self {
-            speed: self.speed.max(other.speed),
-            sound_speed: self.sound_speed.max(other.sound_speed),
-            acceleration: self.acceleration.max(other.acceleration),
+            speed: larger(self.speed, other.speed),
+            sound_speed: larger(self.sound_speed, other.sound_speed),
+            acceleration: larger(self.acceleration, other.acceleration),
         }
     }
 }
