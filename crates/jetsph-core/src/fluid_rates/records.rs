@@ -125,18 +125,29 @@ pub(super) fn fill<const D: usize, S: StateSource<D>>(
     let reference = lists.map_or(&[][..], |l| l.reference());
     let limit = lists.map_or(0.0, |l| l.drift_limit_squared());
     assert_eq!(order.len(), n, "the cell order is of another particle set");
+    // A few microseconds of packing a task, so that a jet of a thousand or two particles still
+    // splits across both threads (at 1024 every evaluation's fill ran on one). Each task is a
+    // plain loop with its finding in a register: an `any` over the slots would test a shared
+    // flag per slot (about 35 instructions a slot with its iterator adapters, a fifth of an
+    // RKF45 stage's fill), to stop early in the one evaluation in ten or twenty that rebuilds.
+    const CHUNK: usize = 256;
     let moved = records
-        .par_chunks_mut(blocks)
-        .zip(order.par_iter())
+        .par_chunks_mut(blocks * CHUNK)
+        .zip(order.par_chunks(CHUNK))
         .enumerate()
-        // A few microseconds of packing a task, so that a jet of a thousand or two particles
-        // still splits across both threads (at 1024 every evaluation's fill ran on one).
-        .with_min_len(256)
-        .any(|(k, (record, &i))| {
-            let x = state.state(i as usize);
-            lanes::pack(&record_of(eos, x), record);
-            lists.is_some() && (x.0 - reference[k]).norm_squared() > limit
-        });
+        .map(|(chunk, (records, order))| {
+            let reference = lists.map(|_| &reference[chunk * CHUNK..][..order.len()]);
+            let mut moved = false;
+            for (k, (record, &i)) in records.chunks_exact_mut(blocks).zip(order).enumerate() {
+                let x = state.state(i as usize);
+                lanes::pack(&record_of(eos, x), record);
+                if let Some(reference) = reference {
+                    moved |= (x.0 - reference[k]).norm_squared() > limit;
+                }
+            }
+            moved
+        })
+        .reduce(|| false, |a, b| a | b);
     !moved
 }
 
