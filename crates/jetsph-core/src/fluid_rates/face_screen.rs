@@ -9,22 +9,25 @@ use crate::vector::Vector;
 /// Which walls a particle is near: the faces' distances four at a time, so that the particles
 /// far from every wall (nearly all of them) are told apart in a few instructions.
 pub(crate) struct FaceScreen<const D: usize> {
-    /// Per group of four faces, the normals' components and the normals' dot their points (a
-    /// padding face has normal 0 and offset -inf: it is infinitely far from everything).
-    normals: Vec<[f64x4; D]>,
-    offsets: Vec<f64x4>,
-    /// Per face, the distance within which it acts, m.
-    reach: Vec<f64x4>,
+    /// Groups of four faces, one slice: the screen runs for every particle of every
+    /// evaluation, and three slices zipped cost more than its arithmetic.
+    groups: Vec<FaceGroup<D>>,
+}
+
+/// Four faces, lane by lane.
+struct FaceGroup<const D: usize> {
+    /// The normals' components and the normals' dot their points (a padding face has normal 0
+    /// and offset -inf: it is infinitely far from everything).
+    normals: [f64x4; D],
+    offsets: f64x4,
+    /// The distance within which each face acts, m.
+    reach: f64x4,
 }
 
 impl<const D: usize> FaceScreen<D> {
     /// A screen for `faces`, each acting within `reach(face)`.
     pub(crate) fn new(faces: &[WallFace<D>], reach: impl Fn(&WallFace<D>) -> f64) -> Self {
-        let mut screen = Self {
-            normals: Vec::new(),
-            offsets: Vec::new(),
-            reach: Vec::new(),
-        };
+        let mut screen = Self { groups: Vec::new() };
         for group in faces.chunks(4) {
             let mut normals = [[0.0; 4]; D];
             let mut offsets = [f64::NEG_INFINITY; 4];
@@ -36,13 +39,13 @@ impl<const D: usize> FaceScreen<D> {
                 offsets[lane] = face.point.dot(face.normal);
                 reaches[lane] = reach(face);
             }
-            screen.normals.push(normals.map(f64x4::new));
-            screen.offsets.push(f64x4::new(offsets));
-            // A margin far above the rounding of a distance, so that a particle the screen
-            // passes over is beyond the reach by the faces' own arithmetic too.
-            screen
-                .reach
-                .push(f64x4::new(reaches.map(|r| r * (1.0 + 1e-6) + 1e-9)));
+            screen.groups.push(FaceGroup {
+                normals: normals.map(f64x4::new),
+                offsets: f64x4::new(offsets),
+                // A margin far above the rounding of a distance, so that a particle the screen
+                // passes over is beyond the reach by the faces' own arithmetic too.
+                reach: f64x4::new(reaches.map(|r| r * (1.0 + 1e-6) + 1e-9)),
+            });
         }
         screen
     }
@@ -50,18 +53,14 @@ impl<const D: usize> FaceScreen<D> {
     /// Whether `x` is within some face's reach (or its distance is not a number).
     #[inline(always)]
     pub(crate) fn near(&self, x: Vector<D>) -> bool {
-        self.normals
-            .iter()
-            .zip(&self.offsets)
-            .zip(&self.reach)
-            .any(|((normals, offset), reach)| {
-                let mut distance = -*offset;
-                for k in 0..D {
-                    distance = normals[k].mul_add(f64x4::splat(x[k]), distance);
-                }
-                // Not (distance >= reach), so that a NaN counts as near, as it did face by face.
-                !distance.simd_ge(*reach).all()
-            })
+        self.groups.iter().any(|group| {
+            let mut distance = -group.offsets;
+            for k in 0..D {
+                distance = group.normals[k].mul_add(f64x4::splat(x[k]), distance);
+            }
+            // Not (distance >= reach), so that a NaN counts as near, as it did face by face.
+            !distance.simd_ge(group.reach).all()
+        })
     }
 }
 
