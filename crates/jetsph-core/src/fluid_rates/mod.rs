@@ -288,23 +288,30 @@ impl<const D: usize> RateEvaluator<D> {
         let limit = self.lists.drift_limit_squared();
         let reference = self.lists.reference();
         let eos = self.model.eos;
+        // In tasks of 256 slots, each a plain loop with its finding in a register (as `fill`).
+        const CHUNK: usize = 256;
         let drifted = reference.len() != base.len()
             || self
                 .records
-                .par_chunks_mut(blocks)
-                .zip(self.sums.par_iter())
-                .zip(reference.par_iter())
-                .with_min_len(256)
-                .map(|((record, sum), reference)| {
-                    let me = lanes::unpack::<D>(&*record);
-                    let (a, drho) = lanes::split_sums::<D>(*sum);
-                    let kicked = (
-                        me.position + me.velocity * half_dt,
-                        me.velocity + a * half_dt,
-                        me.density + drho * half_dt,
-                    );
-                    lanes::pack(&record_of(&eos, kicked), record);
-                    (kicked.0 - *reference).norm_squared() > limit
+                .par_chunks_mut(blocks * CHUNK)
+                .zip(self.sums.par_chunks(CHUNK))
+                .zip(reference.par_chunks(CHUNK))
+                .map(|((records, sums), reference)| {
+                    let mut drifted = false;
+                    for ((record, sum), reference) in
+                        records.chunks_exact_mut(blocks).zip(sums).zip(reference)
+                    {
+                        let me = lanes::unpack::<D>(&*record);
+                        let (a, drho) = lanes::split_sums::<D>(*sum);
+                        let kicked = (
+                            me.position + me.velocity * half_dt,
+                            me.velocity + a * half_dt,
+                            me.density + drho * half_dt,
+                        );
+                        lanes::pack(&record_of(&eos, kicked), record);
+                        drifted |= (kicked.0 - *reference).norm_squared() > limit;
+                    }
+                    drifted
                 })
                 .reduce(|| false, |a, b| a | b);
         if drifted {

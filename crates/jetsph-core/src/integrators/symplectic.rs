@@ -59,22 +59,30 @@ impl<const D: usize> Symplectic<D> {
             role,
             ..
         } = particles;
+        // In tasks of 512 particles, each a plain loop (four arrays zipped item by item in
+        // parallel cost more per particle than the update's arithmetic).
+        const CHUNK: usize = 512;
         position
-            .par_iter_mut()
-            .zip(velocity.par_iter_mut())
-            .zip(density.par_iter_mut())
-            .zip(role.par_iter())
+            .par_chunks_mut(CHUNK)
+            .zip(velocity.par_chunks_mut(CHUNK))
+            .zip(density.par_chunks_mut(CHUNK))
+            .zip(role.par_chunks(CHUNK))
             .enumerate()
-            .with_min_len(512)
-            .for_each(|(i, (((x, v), rho), role))| {
-                let (half_acceleration, half_density_rate) = midpoint.of(i);
-                let v_start = *v;
-                *v = v_start + half_acceleration * dt;
-                *x += (v_start + *v) * (0.5 * dt);
-                let e = -half_density_rate / midpoint.density(i) * dt;
-                *rho *= (2.0 - e) / (2.0 + e);
-                if *role == Role::Fluid {
-                    confinement.apply(x, v);
+            .for_each(|(chunk, (((xs, vs), rhos), roles))| {
+                let first = chunk * CHUNK;
+                for (o, (((x, v), rho), role)) in
+                    xs.iter_mut().zip(vs).zip(rhos).zip(roles).enumerate()
+                {
+                    let i = first + o;
+                    let (half_acceleration, half_density_rate) = midpoint.of(i);
+                    let v_start = *v;
+                    *v = v_start + half_acceleration * dt;
+                    *x += (v_start + *v) * (0.5 * dt);
+                    let e = -half_density_rate / midpoint.density(i) * dt;
+                    *rho *= (2.0 - e) / (2.0 + e);
+                    if *role == Role::Fluid {
+                        confinement.apply(x, v);
+                    }
                 }
             });
         Ok(StepOutcome {
