@@ -287,17 +287,27 @@ impl<const D: usize> Rkf45<D> {
             let stages = &self.stages;
             check_lengths(stages, n);
             let p = &*particles;
-            let error = (0..n)
+            // In tasks of 512 particles, each a plain loop (a parallel iterator item by item
+            // costs more per particle than the estimate's arithmetic); `f64::max` is exact and
+            // passes a NaN over wherever it falls, so the tasks' split changes nothing.
+            const CHUNK: usize = 512;
+            let error = (0..n.div_ceil(CHUNK))
                 .into_par_iter()
-                .with_min_len(512)
-                .filter(|&i| p.role[i] == Role::Fluid)
-                .map(|i| {
-                    // SAFETY: i < n, the stages' length (checked above).
-                    let (dx, dv, drho) =
-                        unsafe { combine(p.velocity[i], stages, i, &E, &E_THROUGH, 6, dt) };
-                    (dx.norm() * dt / h)
-                        .max(dv.norm() * dt / c0)
-                        .max(drho.abs() * dt / rho0)
+                .map(|chunk| {
+                    let mut error: f64 = 0.0;
+                    for i in chunk * CHUNK..n.min((chunk + 1) * CHUNK) {
+                        if p.role[i] == Role::Fluid {
+                            // SAFETY: i < n, the stages' length (checked above).
+                            let (dx, dv, drho) =
+                                unsafe { combine(p.velocity[i], stages, i, &E, &E_THROUGH, 6, dt) };
+                            error = error.max(
+                                (dx.norm() * dt / h)
+                                    .max(dv.norm() * dt / c0)
+                                    .max(drho.abs() * dt / rho0),
+                            );
+                        }
+                    }
+                    error
                 })
                 .reduce(|| 0.0, f64::max);
             if error.is_finite() && error <= self.tolerance {
@@ -310,21 +320,26 @@ impl<const D: usize> Rkf45<D> {
                     ..
                 } = particles;
                 position
-                    .par_iter_mut()
-                    .zip(velocity.par_iter_mut())
-                    .zip(density.par_iter_mut())
-                    .zip(role.par_iter())
+                    .par_chunks_mut(CHUNK)
+                    .zip(velocity.par_chunks_mut(CHUNK))
+                    .zip(density.par_chunks_mut(CHUNK))
+                    .zip(role.par_chunks(CHUNK))
                     .enumerate()
-                    .with_min_len(512)
-                    .for_each(|(i, (((x, v), rho), role))| {
-                        // SAFETY: as above (i < n: one entry of each particle array).
-                        let (dx, dv, drho) =
-                            unsafe { combine(*v, stages, i, &B4, &B4_THROUGH, 6, dt) };
-                        *x += dx * dt;
-                        *v += dv * dt;
-                        *rho += drho * dt;
-                        if *role == Role::Fluid {
-                            confinement.apply(x, v);
+                    .for_each(|(chunk, (((xs, vs), rhos), roles))| {
+                        let first = chunk * CHUNK;
+                        for (o, (((x, v), rho), role)) in
+                            xs.iter_mut().zip(vs).zip(rhos).zip(roles).enumerate()
+                        {
+                            // SAFETY: as above (first + o < n: one entry of each particle
+                            // array).
+                            let (dx, dv, drho) =
+                                unsafe { combine(*v, stages, first + o, &B4, &B4_THROUGH, 6, dt) };
+                            *x += dx * dt;
+                            *v += dv * dt;
+                            *rho += drho * dt;
+                            if *role == Role::Fluid {
+                                confinement.apply(x, v);
+                            }
                         }
                     });
                 let growth = if error > 0.0 {
