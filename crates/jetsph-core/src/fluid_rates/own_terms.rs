@@ -82,9 +82,10 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
         let support = self.kernel.support_radius();
         let mut bounds = self.none();
         let gravity = lanes::sum_block(model.gravity, 0.0);
-        for k in slots {
-            let i = order[k] as usize;
-            let record = &records[blocks * k..blocks * (k + 1)];
+        // The slab's records and order slices walked together: no bounds check per slot.
+        let slab_records = records[blocks * slots.start..blocks * slots.end].chunks_exact(blocks);
+        for ((k, &i), record) in slots.clone().zip(&order[slots]).zip(slab_records) {
+            let i = i as usize;
             let (a, drho) = if (self.is_fluid)(i) {
                 // SAFETY: the slot is in the calling task's slab.
                 let sum = unsafe { self.sums.get(k) } + gravity;
