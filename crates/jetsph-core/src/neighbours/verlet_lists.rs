@@ -312,7 +312,13 @@ fn build_slab<const D: usize, E: Entry>(
             // three in 3D): each candidate is written, and the length moves on only if it
             // passed, with no branch to mispredict.
             let x_shifted = x_k - shift;
-            list.reserve(candidates.len());
+            if list.capacity() - list.len() < candidates.len() {
+                // Grown by an eighth, not doubled: the storage is kept from build to build, so
+                // doubling would leave up to half of the largest array of a run unused (a
+                // quarter on average); an eighth leaves at most that, for a copy of each entry
+                // about eight times over in the first build only.
+                list.reserve_exact(candidates.len().max(list.capacity() / 8));
+            }
             let spare = &mut list.spare_capacity_mut()[..candidates.len()];
             let mut found = 0;
             for m in candidates {
