@@ -217,6 +217,13 @@ impl<const D: usize> RateEvaluator<D> {
     pub fn cell_order_and_scratch(&mut self, bytes: usize) -> (&[u32], &mut [f64x4]) {
         let blocks = bytes.div_ceil(std::mem::size_of::<f64x4>());
         if self.records.len() < blocks {
+            // Room for every particle's record, which the next evaluation fills: the memory
+            // grown now is then the records' for good. Grown to the scratch alone, it was
+            // moved a moment later, and the smaller block freed (16 bytes a particle in 2D)
+            // stayed resident in the allocator's arena for the rest of the run.
+            let records = self.grid.cell_order().len() * lanes::blocks::<D>();
+            self.records
+                .reserve_exact(records.max(blocks) - self.records.len());
             self.records.resize(blocks, f64x4::ZERO);
         }
         (self.grid.cell_order(), &mut self.records)
