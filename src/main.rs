@@ -39,6 +39,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    jetsph_core::process_memory::keep_large_blocks_mapped();
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => jetsph::cli::run::main(args),

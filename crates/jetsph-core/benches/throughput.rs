@@ -91,6 +91,7 @@ fn options(args: &[String]) -> Options {
 }
 
 fn main() {
+    jetsph_core::process_memory::keep_large_blocks_mapped();
     let args: Vec<String> = std::env::args().skip(1).collect();
     if let Some(i) = args.iter().position(|a| a == "--one-case") {
         let options = options(&args[..i]);

@@ -26,6 +26,7 @@ mod no_slip;
 pub mod nozzle;
 pub mod output;
 pub mod particles;
+pub mod process_memory;
 pub mod run;
 pub mod simulation;
 pub mod statistics;

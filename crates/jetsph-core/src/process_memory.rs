@@ -1,0 +1,61 @@
+//! What a process that runs simulations one after another asks of the C library's allocator.
+//!
+//! glibc's malloc gives a block of at least its mmap threshold (128 KiB to start) a mapping of
+//! its own, returned to the system when the block is freed; but each such free raises the
+//! threshold to the block's size (up to 32 MiB), so from a run's end on, the next run's large
+//! arrays come from the heap arenas, and what a run frees there stays resident. A server that
+//! runs jobs one after another, or a benchmark that repeats a case in one process, then holds
+//! the largest run's memory and more: three runs of `bench-dambreak-2d` in one process peaked
+//! at 491 bytes per particle against one run's 280. A fixed threshold keeps every large array
+//! in its own mapping, so a run's peak is its own whichever runs came before (Linux's
+//! `mallopt(3)`: setting `M_MMAP_THRESHOLD` turns the dynamic adjustment off).
+
+/// The threshold: glibc's own starting value, below the smallest array of a case worth
+/// measuring (a thousand particles' positions in 2D are 16 KB; 10,000 are 160 KB).
+pub const LARGE_BLOCK_BYTES: i32 = 128 * 1024;
+
+/// Fixes the allocator's mmap threshold at `LARGE_BLOCK_BYTES` (glibc only; elsewhere nothing
+/// is asked). Call it once, at the start of `main`, before any thread allocates.
+pub fn keep_large_blocks_mapped() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets an allocator parameter; it is called before other threads exist.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, LARGE_BLOCK_BYTES);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn resident_bytes() -> u64 {
+        let status = std::fs::read_to_string("/proc/self/statm").unwrap();
+        let pages: u64 = status.split_whitespace().nth(1).unwrap().parse().unwrap();
+        pages * 4096
+    }
+
+    /// Allocates and touches `bytes`, frees them, and returns the resident size with them and
+    /// after them.
+    fn resident_with_and_after(bytes: usize) -> (u64, u64) {
+        let block = std::hint::black_box(vec![1u8; bytes]);
+        let with = resident_bytes();
+        drop(block);
+        (with, resident_bytes())
+    }
+
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[test]
+    fn a_run_s_large_arrays_leave_the_process_when_freed_whatever_was_freed_before() {
+        keep_large_blocks_mapped();
+        // Without the fixed threshold, freeing this (mapped) block would raise the threshold
+        // to 24 MiB and put the next block, 16 MiB, in an arena, where freeing it returns
+        // nothing to the system.
+        resident_with_and_after(24 << 20);
+        let size = 16 << 20;
+        let (with, after) = resident_with_and_after(size);
+        assert!(
+            after + (size as u64) / 2 < with,
+            "freed 16 MiB, resident {with} -> {after} bytes"
+        );
+    }
+}
