@@ -32,37 +32,8 @@ fn every_check_of_the_coarse_suite_passes() {
         jetsph_core::Case::from_value(&outcome.case, &Default::default())
             .unwrap_or_else(|e| panic!("{}: {e}", outcome.name));
     }
-    // Known short at the coarse resolution, with their numbers in the report (and issue 13's
-    // notes): the drops at 60 and 90 degrees settle within 3-5 degrees of their angle, and then
-    // the contact line slips and moves them on (at 2.5 s, 24 dx across: 64.7 and 99.6 degrees;
-    // the 90 degree drop sat at 92.9 from 0.8 to 1.5 s). The cause, measured: the surface force
-    // takes the liquid's own colour gradient, which the wall truncates as a free surface would,
-    // so the row of liquid at the wall is pulled off it as hard as the pressure pushes it on;
-    // near the contact line the smoothed curvature runs above P / sigma, that row's edge lifts
-    // (0.5 to 0.8 dx in a second), a gap opens under it and the line jumps. They must still run
-    // and measure an angle within 15 degrees of theirs.
-    let known_short = ["contact-angle-60", "contact-angle-90"];
-    for outcome in outcomes
-        .iter()
-        .filter(|o| known_short.contains(&o.name.as_str()))
-    {
-        for check in &outcome.checks {
-            assert!(
-                check.measured.is_finite(),
-                "{}: nothing measured",
-                check.case
-            );
-            assert!(
-                (check.measured - check.reference).abs() <= 15.0,
-                "{}: {} degrees",
-                check.case,
-                check.measured
-            );
-        }
-    }
     let failing: Vec<String> = outcomes
         .iter()
-        .filter(|o| !known_short.contains(&o.name.as_str()))
         .flat_map(|o| &o.checks)
         .filter(|c| !c.passed())
         .map(|c| format!("{}: {}", c.case, c.quantity))

@@ -47,12 +47,42 @@
 //! theta0 is in equilibrium. This
 //! is the adhesion the Lennard-Jones walls lack: without it a drop would keep the 90 degrees of
 //! its mirror image, whatever the wall. `wall_force` counts the Lennard-Jones force only.
+//!
+//! **The contact row.** The particles within dx/2 of a face (the first row of a lattice, which
+//! the Lennard-Jones wall pushes, r < r0 = dx) touch the wall, and two more terms act on them
+//! only (`SurfaceTension::in_contact`):
+//! - the wall's reaction takes the whole of the surface force's component along the face's
+//!   normal (`SurfaceTension::held_by_walls`). Only the force along the wall moves a contact
+//!   line; the normal part of the surface tension at the line is carried by the solid (Young's
+//!   balance is the tangential one; Huber et al. 2016, J. Comput. Phys. 310:459, sec. 2). Here
+//!   it matters more: the force takes the liquid's own colour gradient, which the wall truncates
+//!   as a free surface would (|grad c| h about 0.6 in the first row against 0.5 at a free
+//!   surface), so on this row the surface force's normal part is an artefact of the wall, not
+//!   a surface. It pulled the row off the wall wherever the smoothed curvature ran above P /
+//!   sigma (near the contact line), and the lifted row let the line jump;
+//! - the contact-line force of Huber et al. (2016, eq. 25), the unbalanced Young force,
+//!   f = sigma (cos theta0 - cos theta_d) t delta_wn delta_fn, which drives the line towards
+//!   theta0 and vanishes there (`passes::Capillary::contact_line`). t is the direction along the
+//!   wall out of the liquid (as in `wetted`), delta_fn = 2 |grad c| the interface's delta from
+//!   the colour with the mirror images (a wetted wall is no interface, so it is nonzero only
+//!   at the contact line; the factor 2 is the force's, above), and delta_wn = 1 / dx the
+//!   wall's, over the row of particles in contact, each of which stands for a layer dx thick.
+//!   The dynamic angle theta_d is the angle the interface itself makes with the wall: the
+//!   kernel mean, weighted by reliability, of the normals of the neighbours the walls did not
+//!   set, each carried back to the wall along its own cap as `wetted` carries theta0 out to a
+//!   particle's height (Breinlinger et al. 2013), the inverse of `bent`:
+//!   cos theta = (n . n_w) (1 - d kappa / (D - 1)) minus y kappa / (D - 1). Without this force
+//!   the wall's normal holds theta0 within a few particles of the wall, but nothing carried
+//!   the imbalance of the cap beyond to the line: a 60 degree drop stayed at 64-70 degrees,
+//!   its line pinned by the row of particles on the wall.
 
 pub(crate) mod passes;
 
 use wide::f64x4;
 
 use crate::kernel::Kernel;
+use crate::lennard_jones::WallFace;
+use crate::vector::Vector;
 
 /// A normal is reliable where |grad c| h is at least this much, fully so from twice it (a
 /// smooth ramp between, so that a particle's curvature does not jump as it crosses): a flat
@@ -222,6 +252,36 @@ impl SurfaceTension {
         (1.5 - distance / self.spacing).clamp(0.0, 1.0)
     }
 
+    /// Whether a particle at `distance` from a face touches it: the wall's first row, within
+    /// dx/2 (see the module's text).
+    #[inline(always)]
+    pub fn in_contact(&self, distance: f64) -> bool {
+        distance < 0.5 * self.spacing
+    }
+
+    /// The surface force (any units) on a particle at `position`, less its components along
+    /// the normals of the faces it touches, which the walls' reaction takes (see the module's
+    /// text).
+    #[inline(always)]
+    pub fn held_by_walls<const D: usize>(
+        &self,
+        mut surface: Vector<D>,
+        position: Vector<D>,
+        faces: &[WallFace<D>],
+    ) -> Vector<D> {
+        for face in faces {
+            if self.in_contact(face.distance(position)) {
+                surface -= face.normal * surface.dot(face.normal);
+            }
+        }
+        surface
+    }
+
+    /// dx, m.
+    pub fn spacing(&self) -> f64 {
+        self.spacing
+    }
+
     /// How far from a face the mirror images reach, m.
     pub fn reach(&self) -> f64 {
         self.reach
@@ -309,6 +369,30 @@ mod tests {
         assert!((reliability(1.5 * RELIABLE_NORMAL / h, h) - 0.5).abs() < 1e-12);
         assert_eq!(reliability(2.0 * RELIABLE_NORMAL / h, h), 1.0);
         assert_eq!(reliability(10.0 / h, h), 1.0);
+    }
+
+    #[test]
+    fn the_walls_take_the_normal_part_of_the_surface_force_on_the_row_that_touches_them() {
+        let h = 0.0013;
+        let dx = h / 1.3;
+        let tension = SurfaceTension::new(0.0728, &[60.0], &CubicSpline::new(h, 2), 2, dx);
+        let floor = WallFace {
+            wall: 0,
+            point: Vector([0.0, 0.0]),
+            normal: Vector([0.0, 1.0]),
+            velocity: Vector::zero(),
+            no_slip: false,
+        };
+        let faces = [floor];
+        // Pulled off the wall or pushed into it, the row in contact keeps only the part along
+        // the wall; the next row (from dx/2 up) keeps all of it.
+        for force in [Vector([1.5, 2.0]), Vector([-0.5, -3.0])] {
+            let touching = tension.held_by_walls(force, Vector([0.01, 0.45 * dx]), &faces);
+            assert_eq!(touching.0, [force[0], 0.0]);
+            let above = tension.held_by_walls(force, Vector([0.01, 0.55 * dx]), &faces);
+            assert_eq!(above.0, force.0);
+        }
+        assert!(tension.in_contact(0.49 * dx) && !tension.in_contact(0.5 * dx));
     }
 
     #[test]

@@ -27,13 +27,17 @@ pub(crate) struct Capillary {
     pub colour: Vec<f64x4>,
     /// [n (D lanes), reliability (lane 3)].
     pub normals: Vec<f64x4>,
-    /// For a slot whose normal the walls set (`wetted`): the normal the colour gave it
-    /// [n (D lanes), 1 (lane 3)]; zero for every other slot.
+    /// For a slot whose normal the walls set (`wetted`): the normal the colour gave it and the
+    /// colour gradient's magnitude, images included [n (D lanes), |grad c| (lane 3), 1/m];
+    /// zero for every other slot.
     pub unwetted: Vec<f64x4>,
     /// After the curvature pass: [interface curvature (1/m), reliability, 0, 0].
     pub curvature: Vec<f64x4>,
     /// The momentum pass's sums: [sum_j V_j W_ij w_j kappa_j, sum_j V_j W_ij w_j, 0, 0].
     pub smoothing: Vec<f64x4>,
+    /// The contact-line force per unit volume [f (D lanes), 0], N/m^3 (`contact_line`); zero
+    /// away from the walls' contact rows.
+    pub contact: Vec<f64x4>,
 }
 
 /// What the passes read, shared by the threads.
@@ -63,6 +67,7 @@ impl Capillary {
             &mut self.unwetted,
             &mut self.curvature,
             &mut self.smoothing,
+            &mut self.contact,
         ] {
             array.resize(n, f64x4::ZERO);
         }
@@ -142,7 +147,83 @@ impl Capillary {
                     *normal = f64x4::new(lanes4);
                 });
             pass.curvature_pass(tension, &self.normals, &self.colour, &mut self.curvature);
+            self.contact_line(&kernel, tension, geometry);
+        } else {
+            self.contact.fill(f64x4::ZERO);
         }
+    }
+
+    /// The contact-line force of Huber et al. (2016), sigma (cos theta0 - cos theta_d) t
+    /// 2 |grad c| / dx, on each particle that touches a face and whose normal the face set (see
+    /// the module's text), theta_d from the normals of its neighbours that no face set.
+    fn contact_line<const D: usize, K: Kernel>(
+        &mut self,
+        kernel: &K,
+        tension: &SurfaceTension,
+        geometry: &Geometry<'_, D>,
+    ) {
+        let records = geometry.records;
+        let blocks = lanes::blocks::<D>();
+        let support = kernel.support_radius();
+        let (normals, unwetted) = (&self.normals, &self.unwetted);
+        let (curvature, colour) = (&self.curvature, &self.colour);
+        let position = |slot: usize| lanes::position::<D>(&records[blocks * slot..]);
+        self.contact
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(k, out)| {
+                *out = f64x4::ZERO;
+                let raw = unwetted[k].to_array();
+                if raw[3] == 0.0 {
+                    return;
+                }
+                let me = position(k);
+                let mut force = Vector::<D>::zero();
+                for (f, face) in geometry.faces.iter().enumerate() {
+                    if !tension.in_contact(face.distance(me)) {
+                        continue;
+                    }
+                    let n = Vector::<D>(std::array::from_fn(|d| raw[d]));
+                    let Some(t) = (n - face.normal * n.dot(face.normal)).normalized() else {
+                        continue;
+                    };
+                    // theta_d: each free neighbour's normal carried back to the wall along its
+                    // own cap (the inverse of `bent`), weighted by W_ij and its reliability.
+                    let (mut sum, mut weight) = (0.0, 0.0);
+                    geometry.grid.for_each_slot(
+                        me,
+                        geometry.grid.max_radius(),
+                        position,
+                        |slot, _, r2| {
+                            let theirs = normals[slot].to_array();
+                            if r2 >= support * support
+                                || theirs[3] == 0.0
+                                || unwetted[slot].to_array()[3] != 0.0
+                            {
+                                return;
+                            }
+                            let normal = Vector::<D>(std::array::from_fn(|d| theirs[d]));
+                            let bend = curvature[slot].to_array()[0] / (D as f64 - 1.0);
+                            let depth = tension
+                                .profile
+                                .depth(lanes::split_sums::<D>(colour[slot]).1);
+                            let cosine = normal.dot(face.normal) * (1.0 - depth * bend).max(0.5)
+                                - face.distance(position(slot)) * bend;
+                            let w = kernel.value(r2.sqrt()) * theirs[3];
+                            sum += w * cosine;
+                            weight += w;
+                        },
+                    );
+                    if weight > 0.0 {
+                        let dynamic = (sum / weight).clamp(-1.0, 1.0);
+                        let unbalanced = tension.contact_cosine[f] - dynamic;
+                        force += t
+                            * (2.0 * tension.coefficient * unbalanced * raw[3] / tension.spacing());
+                    }
+                }
+                *out = lanes::sum_block(force, 0.0);
+            });
     }
 }
 
@@ -429,7 +510,7 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
                         for d in 0..D {
                             raw[d] = n[d];
                         }
-                        raw[3] = 1.0;
+                        raw[3] = magnitude;
                     }
                     n = set;
                 }

@@ -407,13 +407,14 @@ impl<const D: usize> RateEvaluator<D> {
                     smoothing_length: self.model.smoothing_length,
                 };
                 capillary.prepare(kernel, tension, &geometry);
-                Some((tension, capillary))
+                Some((tension, &*screen, capillary))
             }
             _ => None,
         };
         let sums = SharedSums::of(&mut self.sums);
+        let capillary_screen = surface.as_ref().map(|(_, screen, _)| *screen);
         let (pair_capillary, own_capillary) = match surface {
-            Some((tension, capillary)) => {
+            Some((tension, _, capillary)) => {
                 let smoothing = SharedSums::of(&mut capillary.smoothing);
                 (
                     Some(PairCapillary {
@@ -422,6 +423,7 @@ impl<const D: usize> RateEvaluator<D> {
                     }),
                     Some(OwnCapillary {
                         colour: &capillary.colour,
+                        contact: &capillary.contact,
                         curvature: &capillary.curvature,
                         smoothing,
                         coefficient: tension.coefficient,
@@ -451,6 +453,7 @@ impl<const D: usize> RateEvaluator<D> {
             is_fluid,
             out: out.map(|(a, d)| (SharedOut(a.as_mut_ptr()), SharedOut(d.as_mut_ptr()))),
             capillary: own_capillary,
+            capillary_screen,
         };
         let lists = &self.lists;
         let wraps = self.grid.wraps_last_axis();

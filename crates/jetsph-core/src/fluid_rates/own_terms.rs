@@ -23,12 +23,17 @@ pub(super) struct OwnTerms<'a, const D: usize, K: Kernel, F> {
     pub(super) is_fluid: &'a F,
     pub(super) out: Option<(SharedOut<Vector<D>>, SharedOut<f64>)>,
     pub(super) capillary: Option<OwnCapillary<'a>>,
+    /// With surface tension, the faces within the kernel's support (those a contact row can
+    /// touch).
+    pub(super) capillary_screen: Option<&'a FaceScreen<D>>,
 }
 
 /// What the surface force reads in a particle's own terms (see `continuum_surface_force`).
 pub(super) struct OwnCapillary<'a> {
     /// [grad c, c] by slot.
     pub(super) colour: &'a [f64x4],
+    /// The contact-line force per unit volume by slot.
+    pub(super) contact: &'a [f64x4],
     /// [interface curvature, reliability] by slot.
     pub(super) curvature: &'a [f64x4],
     /// The momentum pass's smoothing sums by slot.
@@ -41,7 +46,7 @@ pub(super) struct OwnCapillary<'a> {
 
 impl OwnCapillary<'_> {
     /// 2 sigma kappa grad c_i / rho_i, kappa the interface curvature smoothed over the
-    /// neighbours with reliable normals.
+    /// neighbours with reliable normals, plus the contact-line force over rho_i.
     ///
     /// # Safety
     /// Slot k's smoothing sums are complete and no other thread touches them.
@@ -56,7 +61,8 @@ impl OwnCapillary<'_> {
         }
         let kappa = (weighted + own * kappa) / weights;
         let (gradient, _) = lanes::split_sums::<D>(self.colour[k]);
-        gradient * (2.0 * self.coefficient * kappa * inverse_density)
+        let (contact, _) = lanes::split_sums::<D>(self.contact[k]);
+        gradient * (2.0 * self.coefficient * kappa * inverse_density) + contact * inverse_density
     }
 }
 
@@ -92,7 +98,16 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
                 if let Some(capillary) = &self.capillary {
                     let inverse_density = lanes::unpack::<D>(record).inverse_density;
                     // SAFETY: as above.
-                    a += unsafe { capillary.acceleration::<D>(k, inverse_density) };
+                    let mut surface = unsafe { capillary.acceleration::<D>(k, inverse_density) };
+                    let position = lanes::position::<D>(record);
+                    if let (Some(tension), Some(screen)) =
+                        (&model.surface_tension, self.capillary_screen)
+                    {
+                        if screen.near(position) {
+                            surface = tension.held_by_walls(surface, position, &model.faces);
+                        }
+                    }
+                    a += surface;
                 }
                 let position = lanes::position::<D>(record);
                 if self.screen.near(position) {
