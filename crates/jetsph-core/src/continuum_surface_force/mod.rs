@@ -54,13 +54,13 @@
 //! - the wall's reaction takes the whole of the surface force's component along the face's
 //!   normal (`SurfaceTension::held_by_walls`). Only the force along the wall moves a contact
 //!   line; the normal part of the surface tension at the line is carried by the solid (Young's
-//!   balance is the tangential one; Huber et al. 2016, J. Comput. Phys. 310:459, sec. 2). Here
+//!   balance is the tangential one; Huber et al. 2016, J. Comput. Phys. 310:459). Here
 //!   it matters more: the force takes the liquid's own colour gradient, which the wall truncates
 //!   as a free surface would (|grad c| h about 0.6 in the first row against 0.5 at a free
 //!   surface), so on this row the surface force's normal part is an artefact of the wall, not
 //!   a surface. It pulled the row off the wall wherever the smoothed curvature ran above P /
 //!   sigma (near the contact line), and the lifted row let the line jump;
-//! - the contact-line force of Huber et al. (2016, eq. 25), the unbalanced Young force,
+//! - the contact-line force of Huber et al. (2016), the unbalanced Young force,
 //!   f = sigma (cos theta0 - cos theta_d) t delta_wn delta_fn, which drives the line towards
 //!   theta0 and vanishes there (`passes::Capillary::contact_line`). t is the direction along the
 //!   wall out of the liquid (as in `wetted`), delta_fn = 2 |grad c| the interface's delta from
