@@ -304,10 +304,12 @@ pub static FIELDS: &[FieldDoc] = &[
         "the container's highest corner; greater than min on every axis")),
     row("walls[].contact_angle_deg", Number(HalfTurn), "deg", Default("90"),
         "static contact angle theta of the liquid on the wall, measured through the liquid: 0 \
-         wets completely, 180 never. For the surface force the wall is a half-space holding \
-         (1 + cos theta) / 2 of the liquid's colour, which gives Young's law (Young-Dupre: \
-         adhesion sigma (1 + cos theta)); it needs fluid.surface_tension > 0 and does not change \
-         the Lennard-Jones force"),
+         wets completely, 180 never. The surface force sees the liquid's mirror image across \
+         the wall and sets the interface's normal at the wall to meet it at theta (the wall \
+         adhesion of Brackbill et al. 1992); on the row of particles touching the wall the \
+         wall takes the surface force's normal part, and a contact-line force after Huber et \
+         al. 2016, sigma (cos theta - cos theta_d), drives the line towards theta. It needs \
+         fluid.surface_tension > 0 and does not change the Lennard-Jones force"),
     row("fluid_blocks", Objects, "", Optional("no fluid at t = 0"),
         "fluid placed on a lattice of spacing dx at t = 0, each a `box` or a `ball`"),
     row("fluid_blocks[].type", Choice(block_type_names), "", Required,
