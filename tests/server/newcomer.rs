@@ -283,13 +283,16 @@ fn rows(sweep: &str) -> Vec<Row> {
             "use a coarser particle_spacing",
         ),
         row(
+            // 24 across: about five times the limit at the solver's speed of 2026-12-17 (16
+            // across, the case this row had, came within 10% of it once the solver got faster,
+            // so the row measured the machine rather than the check).
             "a fine round jet estimated past the server's wall-time limit",
             "POST",
             "/v1/jobs",
             Some(
                 json!({
                     "template": "paper-round-jet-fr2",
-                    "parameters": { "particles_across": 16 },
+                    "parameters": { "particles_across": 24 },
                 })
                 .to_string(),
             ),
