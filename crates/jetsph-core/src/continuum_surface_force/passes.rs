@@ -134,7 +134,7 @@ impl Capillary {
                         depth,
                     };
                     let n = wetted(
-                        Vector(std::array::from_fn(|d| raw[d])),
+                        lanes::split_sums::<D>(unwetted[k]).0,
                         position,
                         geometry.faces,
                         tension,
@@ -179,12 +179,12 @@ impl Capillary {
                     return;
                 }
                 let me = position(k);
+                let n = lanes::split_sums::<D>(unwetted[k]).0;
                 let mut force = Vector::<D>::zero();
                 for (f, face) in geometry.faces.iter().enumerate() {
                     if !tension.in_contact(face.distance(me)) {
                         continue;
                     }
-                    let n = Vector::<D>(std::array::from_fn(|d| raw[d]));
                     let Some(t) = (n - face.normal * n.dot(face.normal)).normalized() else {
                         continue;
                     };
@@ -203,7 +203,7 @@ impl Capillary {
                             {
                                 return;
                             }
-                            let normal = Vector::<D>(std::array::from_fn(|d| theirs[d]));
+                            let normal = lanes::split_sums::<D>(normals[slot]).0;
                             let bend = curvature[slot].to_array()[0] / (D as f64 - 1.0);
                             let depth = tension
                                 .profile

@@ -430,9 +430,8 @@ impl<const D: usize> RateEvaluator<D> {
             _ => None,
         };
         let sums = SharedSums::of(&mut self.sums);
-        let capillary_screen = surface.as_ref().map(|(_, screen, _)| *screen);
         let (pair_capillary, own_capillary) = match surface {
-            Some((tension, _, capillary)) => {
+            Some((tension, screen, capillary)) => {
                 let smoothing = SharedSums::of(&mut capillary.smoothing);
                 (
                     Some(PairCapillary {
@@ -440,11 +439,12 @@ impl<const D: usize> RateEvaluator<D> {
                         smoothing,
                     }),
                     Some(OwnCapillary {
+                        tension,
+                        screen,
                         colour: &capillary.colour,
                         contact: &capillary.contact,
                         curvature: &capillary.curvature,
                         smoothing,
-                        coefficient: tension.coefficient,
                         own_weight: kernel.value(0.0) * self.model.mass,
                     }),
                 )
@@ -471,7 +471,6 @@ impl<const D: usize> RateEvaluator<D> {
             is_fluid,
             out: out.map(|(a, d)| (SharedOut(a.as_mut_ptr()), SharedOut(d.as_mut_ptr()))),
             capillary: own_capillary,
-            capillary_screen,
         };
         let lists = &self.lists;
         let wraps = self.grid.wraps_last_axis();

@@ -4,6 +4,7 @@
 use wide::f64x4;
 
 use super::{FaceScreen, FluidModel, RateBounds, SharedSums};
+use crate::continuum_surface_force::SurfaceTension;
 use crate::kernel::Kernel;
 use crate::lanes::{self, Record};
 use crate::lennard_jones::WallFace;
@@ -22,14 +23,14 @@ pub(super) struct OwnTerms<'a, const D: usize, K: Kernel, F> {
     pub(super) sums: SharedSums,
     pub(super) is_fluid: &'a F,
     pub(super) out: Option<(SharedOut<Vector<D>>, SharedOut<f64>)>,
-    pub(super) capillary: Option<OwnCapillary<'a>>,
-    /// With surface tension, the faces within the kernel's support (those a contact row can
-    /// touch).
-    pub(super) capillary_screen: Option<&'a FaceScreen<D>>,
+    pub(super) capillary: Option<OwnCapillary<'a, D>>,
 }
 
 /// What the surface force reads in a particle's own terms (see `continuum_surface_force`).
-pub(super) struct OwnCapillary<'a> {
+pub(super) struct OwnCapillary<'a, const D: usize> {
+    pub(super) tension: &'a SurfaceTension,
+    /// The faces within the kernel's support (those a contact row can touch).
+    pub(super) screen: &'a FaceScreen<D>,
     /// [grad c, c] by slot.
     pub(super) colour: &'a [f64x4],
     /// The contact-line force per unit volume by slot.
@@ -38,20 +39,25 @@ pub(super) struct OwnCapillary<'a> {
     pub(super) curvature: &'a [f64x4],
     /// The momentum pass's smoothing sums by slot.
     pub(super) smoothing: SharedSums,
-    /// sigma, N/m.
-    pub(super) coefficient: f64,
     /// m W(0): a particle's own weight in the smoothing.
     pub(super) own_weight: f64,
 }
 
-impl OwnCapillary<'_> {
+impl<const D: usize> OwnCapillary<'_, D> {
     /// 2 sigma kappa grad c_i / rho_i, kappa the interface curvature smoothed over the
-    /// neighbours with reliable normals, plus the contact-line force over rho_i.
+    /// neighbours with reliable normals, plus the contact-line force over rho_i; less, on the
+    /// row touching a face at `position`, the part the wall takes (`held_by_walls`).
     ///
     /// # Safety
     /// Slot k's smoothing sums are complete and no other thread touches them.
     #[inline(always)]
-    unsafe fn acceleration<const D: usize>(&self, k: usize, inverse_density: f64) -> Vector<D> {
+    unsafe fn acceleration(
+        &self,
+        k: usize,
+        inverse_density: f64,
+        position: Vector<D>,
+        faces: &[WallFace<D>],
+    ) -> Vector<D> {
         let [weighted, weights, _, _] = unsafe { self.smoothing.get(k) }.to_array();
         let [kappa, w, _, _] = self.curvature[k].to_array();
         let own = self.own_weight * inverse_density * w;
@@ -62,7 +68,13 @@ impl OwnCapillary<'_> {
         let kappa = (weighted + own * kappa) / weights;
         let (gradient, _) = lanes::split_sums::<D>(self.colour[k]);
         let (contact, _) = lanes::split_sums::<D>(self.contact[k]);
-        gradient * (2.0 * self.coefficient * kappa * inverse_density) + contact * inverse_density
+        let surface = gradient * (2.0 * self.tension.coefficient * kappa * inverse_density)
+            + contact * inverse_density;
+        if self.screen.near(position) {
+            self.tension.held_by_walls(surface, position, faces)
+        } else {
+            surface
+        }
     }
 }
 
@@ -96,21 +108,14 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
                 // SAFETY: the slot is in the calling task's slab.
                 let sum = unsafe { self.sums.get(k) } + gravity;
                 let (mut a, drho) = lanes::split_sums::<D>(sum);
+                let position = lanes::position::<D>(record);
                 if let Some(capillary) = &self.capillary {
                     let inverse_density = lanes::unpack::<D>(record).inverse_density;
                     // SAFETY: as above.
-                    let mut surface = unsafe { capillary.acceleration::<D>(k, inverse_density) };
-                    let position = lanes::position::<D>(record);
-                    if let (Some(tension), Some(screen)) =
-                        (&model.surface_tension, self.capillary_screen)
-                    {
-                        if screen.near(position) {
-                            surface = tension.held_by_walls(surface, position, &model.faces);
-                        }
-                    }
-                    a += surface;
+                    a += unsafe {
+                        capillary.acceleration(k, inverse_density, position, &model.faces)
+                    };
                 }
-                let position = lanes::position::<D>(record);
                 if self.screen.near(position) {
                     let me = lanes::unpack::<D>(record);
                     for face in &model.faces {
