@@ -112,7 +112,7 @@ pub const CHECKS: &[(&str, &str)] = &[
     (
         "walls in a 3D case with `fluid.surface_tension`",
         "warning: the wetting model is validated in 2D; in 3D a drop at rest on a wall starts \
-         to slide after 1-2 s",
+         to slide within 2 s",
     ),
 ];
 

@@ -26,7 +26,7 @@ pub(super) fn check(case: &Case, findings: &mut Findings) {
         findings.warn(
             "walls",
             "wetting is validated in 2D only (`jetsph validate`: drops hold 60, 90 and 120 \
-             degrees within 5): in 3D a drop at rest on a wall holds its cap for 1 to 2 s and \
+             degrees within 5): in 3D a drop at rest on a wall holds its cap for 0.75 to 2 s and \
              then starts to slide along the wall, reaching centimetres a second, so read \
              contact lines and the sheets and rivulets on walls as qualitative",
         );
