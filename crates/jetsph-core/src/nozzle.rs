@@ -9,12 +9,12 @@
 
 use crate::case::Inlet;
 use crate::lennard_jones::to_vector;
-use crate::particles::{Particles, Role};
+use crate::particles::{IdsExhausted, NozzleIndex, Particles, Role};
 use crate::vector::Vector;
 
 #[derive(Clone, Debug)]
 pub struct Nozzle<const D: usize> {
-    pub index: u16,
+    pub index: NozzleIndex,
     pub center: Vector<D>,
     pub direction: Vector<D>,
     pub speed: f64,
@@ -30,13 +30,14 @@ pub struct Nozzle<const D: usize> {
 }
 
 impl<const D: usize> Nozzle<D> {
+    /// Nozzle `index` (below `NozzleIndex::COUNT`, as a validated case's inlets are).
     pub fn new(index: usize, inlet: &Inlet, spacing: f64, support_radius: f64) -> Self {
         let center = to_vector::<D>(&inlet.center);
         let direction = to_vector::<D>(&inlet.direction)
             .normalized()
             .unwrap_or(Vector::unit(0));
         Self {
-            index: index as u16,
+            index: NozzleIndex::new(index).expect("at most NozzleIndex::COUNT nozzles"),
             center,
             direction,
             speed: inlet.speed,
@@ -68,25 +69,26 @@ impl<const D: usize> Nozzle<D> {
     }
 
     /// Called after every step (and once at t = 0): starts the nozzle at its start time, then
-    /// adds a layer each time the newest has moved dx. Returns the particles added.
+    /// adds a layer each time the newest has moved dx. Returns the particles added; fails,
+    /// adding nothing more, when a layer's ids would pass the last one.
     pub fn feed(
         &mut self,
         particles: &mut Particles<D>,
         time: f64,
         rest_density: f64,
-        next_id: &mut u64,
-    ) -> u64 {
+        next_id: &mut u32,
+    ) -> Result<u64, IdsExhausted> {
         let mut added = 0;
         let velocity = self.velocity();
         match self.newest {
             None => {
                 if time + 1e-12 < self.start_time {
-                    return 0;
+                    return Ok(0);
                 }
                 // Fill the buffer: layers at -dx/2, -3dx/2, ... behind the exit.
                 for k in 0..self.layers {
                     let s = -(k as f64 + 0.5) * self.spacing;
-                    added += self.add_layer(particles, s, velocity, rest_density, next_id);
+                    added += self.add_layer(particles, s, velocity, rest_density, next_id)?;
                 }
                 self.newest = Some(-(self.layers as f64 - 0.5) * self.spacing);
             }
@@ -98,12 +100,12 @@ impl<const D: usize> Nozzle<D> {
                         break;
                     }
                     let s = newest - self.spacing;
-                    added += self.add_layer(particles, s, velocity, rest_density, next_id);
+                    added += self.add_layer(particles, s, velocity, rest_density, next_id)?;
                     self.newest = Some(s);
                 }
             }
         }
-        added
+        Ok(added)
     }
 
     /// Moves the record of the newest layer on by `dt` (the particles themselves are moved by
@@ -120,8 +122,12 @@ impl<const D: usize> Nozzle<D> {
         s: f64,
         velocity: Vector<D>,
         rest_density: f64,
-        next_id: &mut u64,
-    ) -> u64 {
+        next_id: &mut u32,
+    ) -> Result<u64, IdsExhausted> {
+        let after = u32::try_from(self.layer.len())
+            .ok()
+            .and_then(|n| next_id.checked_add(n))
+            .ok_or(IdsExhausted)?;
         for &offset in &self.layer {
             let x = self.center + self.direction * s + offset;
             particles.push(
@@ -133,7 +139,8 @@ impl<const D: usize> Nozzle<D> {
             );
             *next_id += 1;
         }
-        self.layer.len() as u64
+        debug_assert_eq!(*next_id, after);
+        Ok(self.layer.len() as u64)
     }
 }
 
@@ -261,7 +268,7 @@ mod tests {
         let mut nozzle = Nozzle::<2>::new(0, &inlet(2), 0.001, 0.0026);
         let mut particles = Particles::default();
         let mut id = 0;
-        assert_eq!(nozzle.feed(&mut particles, 0.0, 1000.0, &mut id), 30);
+        assert_eq!(nozzle.feed(&mut particles, 0.0, 1000.0, &mut id), Ok(30));
         // 2 m/s for 1.6 ms: 3.2 mm, so three more layers.
         let dt = 1e-4;
         let mut added = 0;
@@ -270,7 +277,7 @@ mod tests {
             for x in &mut particles.position {
                 *x += nozzle.velocity() * dt;
             }
-            added += nozzle.feed(&mut particles, 0.0, 1000.0, &mut id);
+            added += nozzle.feed(&mut particles, 0.0, 1000.0, &mut id).unwrap();
         }
         assert_eq!(added, 30);
         // Layers stay exactly dx apart along the jet.
@@ -287,13 +294,31 @@ mod tests {
     }
 
     #[test]
+    fn a_feed_that_would_pass_the_last_id_fails_with_every_given_id_unique() {
+        let mut nozzle = Nozzle::<2>::new(0, &inlet(2), 0.001, 0.0026);
+        let per_layer = nozzle.particles_per_layer() as u32;
+        let mut particles = Particles::default();
+        // Room for two layers of the buffer's three.
+        let mut id = u32::MAX - 2 * per_layer - 1;
+        assert_eq!(
+            nozzle.feed(&mut particles, 0.0, 1000.0, &mut id),
+            Err(crate::particles::IdsExhausted)
+        );
+        assert_eq!(particles.len(), 2 * per_layer as usize);
+        let mut ids = particles.id.clone();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), particles.len(), "no id given twice");
+    }
+
+    #[test]
     fn waits_for_its_start_time() {
         let mut i = inlet(2);
         i.start_time = 0.1;
         let mut nozzle = Nozzle::<2>::new(0, &i, 0.001, 0.0026);
         let mut particles = Particles::default();
         let mut id = 0;
-        assert_eq!(nozzle.feed(&mut particles, 0.05, 1000.0, &mut id), 0);
-        assert_eq!(nozzle.feed(&mut particles, 0.1, 1000.0, &mut id), 30);
+        assert_eq!(nozzle.feed(&mut particles, 0.05, 1000.0, &mut id), Ok(0));
+        assert_eq!(nozzle.feed(&mut particles, 0.1, 1000.0, &mut id), Ok(30));
     }
 }

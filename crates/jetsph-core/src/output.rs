@@ -172,7 +172,7 @@ pub fn write_frame_vtu<const D: usize>(
     }
     writeln!(out, "</DataArray>")?;
     writeln!(out, r#"<DataArray type="Int64" Name="id" format="ascii">"#)?;
-    write_sequence(&mut out, particles.id.iter().copied())?;
+    write_sequence(&mut out, particles.id.iter().map(|&id| u64::from(id)))?;
     writeln!(out, "</DataArray>")?;
     writeln!(out, "</PointData>")?;
     writeln!(out, "</Piece>")?;

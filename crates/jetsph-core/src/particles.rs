@@ -7,13 +7,29 @@
 //! evaluation that made them (see `fluid_rates`) and to the scheme that combines them.
 
 use std::mem::MaybeUninit;
+use std::num::NonZeroU8;
 
 use rayon::prelude::*;
 use wide::f64x4;
 
 use crate::vector::Vector;
 
-/// What moves a particle.
+/// A run has handed out every particle id (2^32 of them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IdsExhausted;
+
+impl std::fmt::Display for IdsExhausted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "stopped: the run has injected {} particles, every id there is",
+            1u64 << 32
+        )
+    }
+}
+
+/// What moves a particle: one byte (a nozzle's index is never zero inside, which leaves zero
+/// for `Fluid`), where a 16-bit index took four.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Role {
     /// Free fluid, moved by the SPH equations.
@@ -21,7 +37,27 @@ pub enum Role {
     Fluid,
     /// Inside nozzle `k`: moved at the jet's velocity until it leaves the nozzle exit, when it
     /// becomes fluid. It is a full neighbour of the fluid around it meanwhile.
-    Nozzle(u16),
+    Nozzle(NozzleIndex),
+}
+
+const _: () = assert!(std::mem::size_of::<Role>() == 1);
+
+/// The index of a nozzle, below `NozzleIndex::COUNT` (the case format's limit on inlets).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NozzleIndex(NonZeroU8);
+
+impl NozzleIndex {
+    /// How many nozzles a run may have.
+    pub const COUNT: usize = u8::MAX as usize;
+
+    /// Nozzle `k`'s index, if `k < COUNT`.
+    pub fn new(k: usize) -> Option<Self> {
+        u8::try_from(k + 1).ok().and_then(NonZeroU8::new).map(Self)
+    }
+
+    pub fn get(self) -> usize {
+        self.0.get() as usize - 1
+    }
 }
 
 #[derive(Clone, Debug, Default)]
@@ -30,8 +66,10 @@ pub struct Particles<const D: usize> {
     pub velocity: Vec<Vector<D>>,
     pub density: Vec<f64>,
     pub role: Vec<Role>,
-    /// A number that follows the particle through reorders, unique over the run.
-    pub id: Vec<u64>,
+    /// A number that follows the particle through reorders, unique over the run. 32 bits, half
+    /// the memory of 64 for a number only frames and messages show: a run that would inject
+    /// more than 2^32 particles stops instead (`IdsExhausted`).
+    pub id: Vec<u32>,
 }
 
 impl<const D: usize> Particles<D> {
@@ -49,7 +87,7 @@ impl<const D: usize> Particles<D> {
         velocity: Vector<D>,
         density: f64,
         role: Role,
-        id: u64,
+        id: u32,
     ) {
         self.position.push(position);
         self.velocity.push(velocity);
@@ -132,7 +170,7 @@ impl<const D: usize> Particles<D> {
     }
 
     /// Bytes held per particle by this storage (not counting spare capacity).
-    pub const BYTES_PER_PARTICLE: usize = 2 * D * 8 + 8 + std::mem::size_of::<Role>() + 8;
+    pub const BYTES_PER_PARTICLE: usize = 2 * D * 8 + 8 + std::mem::size_of::<Role>() + 4;
 }
 
 #[cfg(test)]
@@ -159,5 +197,14 @@ mod tests {
         assert_eq!(p.position[0], Vector([4.0, 0.0]));
         assert_eq!(p.velocity[0], Vector([0.0, 4.0]));
         assert_eq!(p.density[0], 1004.0);
+    }
+
+    #[test]
+    fn nozzle_indices_round_trip_up_to_the_limit() {
+        for k in [0, 1, 17, NozzleIndex::COUNT - 1] {
+            assert_eq!(NozzleIndex::new(k).map(NozzleIndex::get), Some(k));
+        }
+        assert_eq!(NozzleIndex::new(NozzleIndex::COUNT), None);
+        assert_ne!(Role::Nozzle(NozzleIndex::new(0).unwrap()), Role::Fluid);
     }
 }

@@ -24,7 +24,7 @@ use crate::kernel::{CubicSpline, WendlandC2};
 use crate::lennard_jones::{to_vector, wall_faces, LennardJones};
 use crate::neighbours::CellGrid;
 use crate::nozzle::Nozzle;
-use crate::particles::{Particles, Role};
+use crate::particles::{IdsExhausted, NozzleIndex, Particles, Role};
 use crate::vector::Vector;
 
 /// Running totals over a run.
@@ -53,7 +53,7 @@ pub struct Simulation<const D: usize> {
     pub counters: Counters,
     /// The last step taken, s.
     pub last_dt: f64,
-    next_id: u64,
+    next_id: u32,
     /// Scratch for outflow: which particles stay.
     keep: Vec<bool>,
     /// Whether the neighbour lists must be checked (and perhaps rebuilt) before the next step.
@@ -106,6 +106,9 @@ impl<const D: usize> Simulation<D> {
             surface_tension,
         };
         let support = model.support_radius();
+        if case.inlets.len() > NozzleIndex::COUNT {
+            return Err(format!("at most {} inlets", NozzleIndex::COUNT));
+        }
         let nozzles: Vec<Nozzle<D>> = case
             .inlets
             .iter()
@@ -155,8 +158,10 @@ impl<const D: usize> Simulation<D> {
             keep: Vec::new(),
             lists_stale: true,
         };
-        simulation.place_fluid_blocks(case, eos, gravity);
-        simulation.feed_nozzles();
+        simulation.place_fluid_blocks(case, eos, gravity)?;
+        simulation
+            .feed_nozzles()
+            .map_err(|exhausted| exhausted.to_string())?;
         Ok(simulation)
     }
 
@@ -165,7 +170,12 @@ impl<const D: usize> Simulation<D> {
     /// The nodes are `case::lattice`'s, which the particle estimate counts.
     /// Under gravity the density is hydrostatic from the block's own top, rho = rho0 (1 + rho0
     /// g depth / B)^(1/gamma), so that a tank starts at rest.
-    fn place_fluid_blocks(&mut self, case: &Case, eos: Tait, gravity: Vector<D>) {
+    fn place_fluid_blocks(
+        &mut self,
+        case: &Case,
+        eos: Tait,
+        gravity: Vector<D>,
+    ) -> Result<(), String> {
         let dx = case.particle_spacing;
         let up = (-gravity).normalized();
         for block in &case.fluid_blocks {
@@ -232,10 +242,14 @@ impl<const D: usize> Simulation<D> {
                 };
                 self.particles
                     .push(x, v, density, Role::Fluid, self.next_id);
-                self.next_id += 1;
+                self.next_id = self
+                    .next_id
+                    .checked_add(1)
+                    .ok_or_else(|| IdsExhausted.to_string())?;
                 self.counters.injected += 1;
             }
         }
+        Ok(())
     }
 
     pub fn model(&self) -> &FluidModel<D> {
@@ -266,7 +280,9 @@ impl<const D: usize> Simulation<D> {
         } else {
             0
         };
-        let fed = self.feed_nozzles();
+        let fed = self
+            .feed_nozzles()
+            .map_err(|exhausted| Divergence(exhausted.to_string()))?;
         self.lists_stale = survey.drifted || removed > 0 || fed > 0;
         if removed > 0 || fed > 0 {
             self.evaluator.invalidate_lists();
@@ -322,7 +338,7 @@ impl<const D: usize> Simulation<D> {
         let Particles { position, role, .. } = &mut self.particles;
         for (x, role) in position.iter().zip(role.iter_mut()) {
             if let Role::Nozzle(k) = *role {
-                if self.nozzles[k as usize].axial(*x) >= 0.0 {
+                if self.nozzles[k.get()].axial(*x) >= 0.0 {
                     *role = Role::Fluid;
                 }
             }
@@ -396,14 +412,14 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// Adds a layer to each nozzle whose newest has moved one spacing; returns how many came.
-    fn feed_nozzles(&mut self) -> u64 {
+    fn feed_nozzles(&mut self) -> Result<u64, IdsExhausted> {
         let rho0 = self.evaluator.model.eos.rest_density;
         let mut fed = 0;
         for nozzle in &mut self.nozzles {
-            fed += nozzle.feed(&mut self.particles, self.time, rho0, &mut self.next_id);
+            fed += nozzle.feed(&mut self.particles, self.time, rho0, &mut self.next_id)?;
         }
         self.counters.injected += fed;
-        fed
+        Ok(fed)
     }
 }
 

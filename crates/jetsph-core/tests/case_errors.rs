@@ -221,6 +221,8 @@ fn cross_field_errors_name_the_field_and_the_reason() {
         bad(SMOKE, vec![set("/domain/max", json!([0.1, 0.3])), set("/inlets/0/center", json!([0.06, 0.0]))], "inlets[0].center", "behind walls[0]"),
         bad(TANK, vec![set("/inlets", json!([{ "center": [1.02, 0.4], "direction": [-1, 0], "width": 0.05, "speed": 1 }]))], "inlets[0].center", "outside walls[0]"),
         bad(SMOKE, vec![set("/inlets/0/start_time", json!(0.15))], "inlets[0].start_time", "must be before time.end"),
+        // A particle names its nozzle in one byte.
+        bad(SMOKE, vec![set("/inlets", json!(vec![json!({ "center": [0.0, 0.0], "direction": [0.5, 0.8660254], "width": 0.01, "speed": 2.0 }); 256]))], "inlets", "at most 255 inlets"),
         bad(SMOKE, vec![set("/particle_spacing", json!(0.006))], "particle_spacing", "at least 2 particles across"),
         bad(TANK, vec![set("/particle_spacing", json!(1.0))], "particle_spacing", "smaller than the domain's smallest side"),
         bad(TANK, vec![set("/fluid_blocks/0/max", json!([2.0, 0.5]))], "fluid_blocks[0]", "reaches outside the domain"),

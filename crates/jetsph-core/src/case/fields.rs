@@ -324,8 +324,8 @@ pub static FIELDS: &[FieldDoc] = &[
     row("fluid_blocks[].velocity_gradient", Matrix, "1/s", Optional("no gradient"),
         "a dimensions x dimensions matrix G: u = velocity + G (x - centre of the block)"),
     row("inlets", Objects, "", Optional("no inlets"),
-        "nozzles: particles enter with a uniform velocity profile, one lattice layer each time \
-         the previous layer has moved dx"),
+        "nozzles (at most 255): particles enter with a uniform velocity profile, one lattice \
+         layer each time the previous layer has moved dx"),
     row("inlets[].center", Vector, "m", Required, "the centre of the nozzle's exit"),
     row("inlets[].direction", Direction, "", Required, "the jet's direction (normalised when read)"),
     only(2, row("inlets[].width", Number(Positive), "m", Required,

@@ -6,6 +6,7 @@
 //! is collected rather than the first returned.
 
 use super::{BlockShape, Case, CaseErrors, CaseLimits, FieldError, GaugeKind, Inlet, Wall};
+use crate::particles::NozzleIndex;
 
 /// Every cross-field error and every refusal of the physical checks; on success, the checks'
 /// warnings.
@@ -255,6 +256,13 @@ fn check_blocks(case: &Case, report: &mut Report) {
 }
 
 fn check_inlets(case: &Case, report: &mut Report) {
+    if case.inlets.len() > NozzleIndex::COUNT {
+        let reason = format!(
+            "at most {} inlets (a particle names its nozzle in one byte)",
+            NozzleIndex::COUNT
+        );
+        report.add("inlets", reason);
+    }
     let slack = slack(case);
     for (j, inlet) in case.inlets.iter().enumerate() {
         let center = format!("inlets[{j}].center");

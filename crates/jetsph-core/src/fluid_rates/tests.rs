@@ -281,7 +281,7 @@ fn check_against_brute_force<const D: usize>(side: usize, periodic: bool, extras
     let mut roles: Vec<Role> = (0..x.len())
         .map(|n| {
             if n % 7 == 3 {
-                Role::Nozzle(0)
+                Role::Nozzle(crate::particles::NozzleIndex::new(0).unwrap())
             } else {
                 Role::Fluid
             }
