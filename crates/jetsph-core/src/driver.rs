@@ -32,14 +32,19 @@ pub fn run_case(
         )))
     })?;
     // The loop and the observer stay on the caller's thread; only the steps go to the pool.
-    match case.dimensions {
+    let summary = match case.dimensions {
         2 => run::<2>(case, options, observer, &pool),
         3 => run::<3>(case, options, observer, &pool),
         d => Ok(failed_summary(
             case,
             format!("dimensions must be 2 or 3, not {d}"),
         )),
-    }
+    };
+    // The run's arrays are freed by now; the small ones (a slab's neighbour lists, tens of
+    // kilobytes each) were in the allocator's arenas, which would keep them resident into the
+    // next run of the process.
+    crate::process_memory::release_free_memory();
+    summary
 }
 
 fn failed_summary(case: &Case, error: String) -> Summary {

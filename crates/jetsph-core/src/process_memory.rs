@@ -24,6 +24,19 @@ pub fn keep_large_blocks_mapped() {
     }
 }
 
+/// Returns the free memory of the allocator's arenas to the system (glibc's `malloc_trim(3)`,
+/// which since 2.8 releases every whole free page of every arena, not only the top of the
+/// main heap; elsewhere nothing is asked). For the end of a run: what the run freed below the
+/// mmap threshold (`LARGE_BLOCK_BYTES`) stays resident otherwise, and the next run of the
+/// process allocates its own on top of it wherever the old blocks do not fit.
+pub fn release_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free pages; it takes the arenas' locks itself.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -57,5 +70,27 @@ mod tests {
             after + (size as u64) / 2 < with,
             "freed 16 MiB, resident {with} -> {after} bytes"
         );
+    }
+
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[test]
+    fn small_blocks_a_run_freed_leave_the_process_when_released() {
+        keep_large_blocks_mapped();
+        // 16 MiB in blocks below the mmap threshold, from an arena, with a small block after
+        // them that stays: the freed ones are not at the top of their heap, so freeing them
+        // returns nothing by itself.
+        let blocks: Vec<Vec<u8>> = (0..256)
+            .map(|k| std::hint::black_box(vec![k as u8 | 1; 64 << 10]))
+            .collect();
+        let last = std::hint::black_box(vec![1u8; 64]);
+        let with = resident_bytes();
+        drop(blocks);
+        release_free_memory();
+        let after = resident_bytes();
+        assert!(
+            after + (8 << 20) < with,
+            "freed 16 MiB of small blocks, resident {with} -> {after} bytes"
+        );
+        drop(last);
     }
 }
