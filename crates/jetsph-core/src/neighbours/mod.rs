@@ -37,10 +37,18 @@ pub struct CellGrid<const D: usize> {
     periodic: [bool; D],
     /// Domain length along each periodic axis, m.
     period: Vector<D>,
-    /// `sorted[start(c)..start(c + 1)]` are the particles in cell `c`. Only the entries from
-    /// the first occupied cell to one past the last (`occupied`) are kept current: the starts
-    /// before them are 0 and those after the particle count, and a rebuild costs the particles
-    /// and the span they occupy, not the whole grid (a jet crosses a domain it barely fills).
+    /// The cells along axis 0 that hold particles: `columns` from `first_column` (all of them
+    /// when there are none, or a position is NaN). The cells are numbered over these columns
+    /// only (axis 0 fastest, as over the whole grid, so that the particles' order is the same).
+    first_column: usize,
+    columns: usize,
+    /// `sorted[start(c)..start(c + 1)]` are the particles in cell `c` (so numbered). Only the
+    /// entries from the first occupied cell to one past the last (`occupied`) are kept
+    /// current: the starts before them are 0 and those after the particle count, and a rebuild
+    /// costs the particles and the span they occupy, not the whole grid (a jet crosses a
+    /// domain it barely fills). Without the columns' numbering the span held every row's
+    /// cells whole: a dam break's column fills a quarter of its tank's width, and the span's
+    /// starts took 7 bytes a particle in 2D and 8 in 3D, where they now take 2.
     cell_start: Vec<u32>,
     occupied: std::ops::RangeInclusive<usize>,
     sorted: Vec<u32>,
@@ -89,6 +97,10 @@ impl<const D: usize> CellGrid<D> {
             cells,
             periodic,
             period,
+            first_column: 0,
+            columns: cells[0],
+            // Never more than the whole grid's starts; the pages beyond the span a rebuild
+            // touches are never written, and stay out of memory.
             cell_start: vec![0; total + 1],
             occupied: 0..=0,
             sorted: Vec::new(),
@@ -128,8 +140,9 @@ impl<const D: usize> CellGrid<D> {
         }
     }
 
+    /// Cells in the occupied columns (`start` numbers these).
     pub fn cell_count(&self) -> usize {
-        self.cell_start.len() - 1
+        self.columns * self.cells[1..].iter().product::<usize>()
     }
 
     /// The largest radius a query may use.
@@ -157,13 +170,14 @@ impl<const D: usize> CellGrid<D> {
         c
     }
 
+    /// The number of cell `c`, whose column (along axis 0) is one of `columns`.
     #[inline(always)]
     fn linear(&self, c: [usize; D]) -> usize {
         let mut index = 0;
-        for k in (0..D).rev() {
+        for k in (1..D).rev() {
             index = index * self.cells[k] + c[k];
         }
-        index
+        index * self.columns + (c[0] - self.first_column)
     }
 
     /// Sorts the particles into cells (a counting sort, O(N), stable).
@@ -173,6 +187,34 @@ impl<const D: usize> CellGrid<D> {
 
     /// `rebuild` for `n` particles whose positions `position_of(i)` gives.
     pub fn rebuild_with(&mut self, n: usize, position_of: impl Fn(usize) -> Vector<D> + Sync) {
+        let position_of = &position_of;
+        // The columns from the extreme positions along axis 0 (a particle's cell grows with
+        // its position); a NaN falls in column 0, and then every column is kept.
+        let (low, high, nan) = (0..n)
+            .into_par_iter()
+            .with_min_len(4096)
+            .fold(
+                || (f64::INFINITY, f64::NEG_INFINITY, false),
+                |(lo, hi, nan), i| {
+                    let x = position_of(i)[0];
+                    (lo.min(x), hi.max(x), nan | x.is_nan())
+                },
+            )
+            .reduce(
+                || (f64::INFINITY, f64::NEG_INFINITY, false),
+                |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 | b.2),
+            );
+        (self.first_column, self.columns) = if n == 0 || nan || low > high {
+            (0, self.cells[0])
+        } else {
+            let column = |x: f64| {
+                let mut at = self.origin;
+                at[0] = x;
+                self.cell_coords(at)[0]
+            };
+            let first = column(low);
+            (first, column(high) + 1 - first)
+        };
         let mut cell_of = std::mem::take(&mut self.slot_of);
         cell_of.resize(n, 0);
         cell_of
@@ -258,7 +300,7 @@ impl<const D: usize> CellGrid<D> {
     /// The first slot of layer `layer` along the last axis (`layer == layers()` gives the slot
     /// count): cells are numbered with the last axis slowest, so a layer is a run of slots.
     pub fn layer_start(&self, layer: usize) -> usize {
-        let per_layer: usize = self.cells[..D - 1].iter().product();
+        let per_layer: usize = self.cells[1..D - 1].iter().product::<usize>() * self.columns;
         self.start(layer * per_layer)
     }
 
@@ -387,6 +429,10 @@ impl<const D: usize> Iterator for Stencil<'_, D> {
                         shift[0] = grid.period[0];
                     }
                     self.coords[0] = c.rem_euclid(n0) as usize;
+                    if self.coords[0].wrapping_sub(grid.first_column) >= grid.columns {
+                        // An empty column.
+                        continue;
+                    }
                     let cell = grid.linear(self.coords);
                     let end = grid.start(cell + 1);
                     let start = grid.start(cell).max(self.clip).min(end);
@@ -439,8 +485,14 @@ impl<const D: usize> Iterator for Stencil<'_, D> {
                 self.wrap_offset = Some(-REACH);
                 continue;
             }
-            let lo = (c0 - REACH).max(0) as usize;
-            let hi = (c0 + REACH).min(n0 - 1) as usize;
+            // The row's cells in the occupied columns.
+            let first_column = grid.first_column as isize;
+            let lo = (c0 - REACH).max(first_column);
+            let hi = (c0 + REACH).min(first_column + grid.columns as isize - 1);
+            if lo > hi {
+                continue;
+            }
+            let (lo, hi) = (lo as usize, hi as usize);
             coords[0] = lo;
             let first = grid.linear(coords);
             let end = grid.start(first + (hi - lo) + 1);

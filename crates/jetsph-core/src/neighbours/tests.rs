@@ -75,6 +75,61 @@ fn check<const D: usize>(periodic: [bool; D], seed: u64) {
     }
 }
 
+/// Particles in two clusters that fill a small part of the grid (near the low end of axis 0,
+/// at both ends of axis 1), and queries from points all over it, against brute force: the
+/// columns outside the particles' are empty, across a periodic side too.
+fn check_clustered<const D: usize>(periodic: [bool; D], seed: u64) {
+    let mut state = seed;
+    let (min, max) = (Vector::<D>::splat(-0.5), Vector::<D>::splat(0.5));
+    let radius = 0.13;
+    let positions: Vec<Vector<D>> = (0..400)
+        .map(|n| {
+            let mut p = Vector::zero();
+            for k in 0..D {
+                p[k] = -0.5 + 0.25 * lcg(&mut state);
+            }
+            if n % 2 == 1 {
+                p[1] = 0.5 - 0.2 * lcg(&mut state);
+            }
+            p
+        })
+        .collect();
+    let mut grid = CellGrid::new(min, max, radius, periodic).unwrap();
+    grid.rebuild(&positions);
+    let cells: usize = grid.cells.iter().product();
+    let span = grid.occupied.end() - grid.occupied.start();
+    assert!(
+        span * 2 < cells,
+        "the starts a rebuild writes cover the particles' columns ({span} cells of {cells})"
+    );
+    let mut queries = positions.clone();
+    queries.extend((0..200).map(|_| {
+        let mut q = Vector::zero();
+        for k in 0..D {
+            q[k] = -0.5 + lcg(&mut state);
+        }
+        q
+    }));
+    for (n, &x) in queries.iter().enumerate() {
+        let mut found = Vec::new();
+        grid.for_each_neighbour(x, &positions, radius, |j, _, _| found.push(j));
+        found.sort_unstable();
+        let mut all = positions.clone();
+        all.push(x);
+        let mut expected = brute_force(&all, positions.len(), radius, periodic, max - min);
+        expected.retain(|&j| j < positions.len());
+        assert_eq!(found, expected, "query {n}");
+    }
+}
+
+#[test]
+fn matches_brute_force_where_the_particles_fill_a_small_box() {
+    check_clustered::<2>([false, false], 11);
+    check_clustered::<2>([true, true], 12);
+    check_clustered::<3>([false, false, false], 13);
+    check_clustered::<3>([true, true, false], 14);
+}
+
 #[test]
 fn matches_brute_force_in_2d_and_3d() {
     check::<2>([false, false], 1);
