@@ -124,22 +124,17 @@ impl<const D: usize> Nozzle<D> {
         rest_density: f64,
         next_id: &mut u32,
     ) -> Result<u64, IdsExhausted> {
-        let after = u32::try_from(self.layer.len())
+        // The layer's ids are next_id.. up to the new next_id, all or none of them.
+        let first = *next_id;
+        *next_id = u32::try_from(self.layer.len())
             .ok()
-            .and_then(|n| next_id.checked_add(n))
+            .and_then(|n| first.checked_add(n))
             .ok_or(IdsExhausted)?;
-        for &offset in &self.layer {
+        // The layer first: zip then never asks the range for an id past the last.
+        for (&offset, id) in self.layer.iter().zip(first..) {
             let x = self.center + self.direction * s + offset;
-            particles.push(
-                x,
-                velocity,
-                rest_density,
-                Role::Nozzle(self.index),
-                *next_id,
-            );
-            *next_id += 1;
+            particles.push(x, velocity, rest_density, Role::Nozzle(self.index), id);
         }
-        debug_assert_eq!(*next_id, after);
         Ok(self.layer.len() as u64)
     }
 }
@@ -309,6 +304,16 @@ mod tests {
         ids.sort_unstable();
         ids.dedup();
         assert_eq!(ids.len(), particles.len(), "no id given twice");
+        // Exactly room for the buffer: every id up to the last, u32::MAX itself left unused.
+        let mut nozzle = Nozzle::<2>::new(0, &inlet(2), 0.001, 0.0026);
+        let mut particles = Particles::default();
+        let mut id = u32::MAX - 3 * per_layer;
+        assert_eq!(
+            nozzle.feed(&mut particles, 0.0, 1000.0, &mut id),
+            Ok(3 * per_layer as u64)
+        );
+        assert_eq!(id, u32::MAX);
+        assert_eq!(particles.id.last(), Some(&(u32::MAX - 1)));
     }
 
     #[test]
