@@ -9,7 +9,9 @@
 //!
 //! 1. **colour**: c_i and grad c_i. Where grad c (near a wall with the mirror images' share,
 //!    below) is large enough to point somewhere (Morris 2000: only such normals are reliable),
-//!    the unit normal n_i = -grad c_i / |grad c_i| points out of the liquid;
+//!    and the particle is within h of the interface by its colour (the bulk's disorder, in 3D,
+//!    gives gradients as large: `INTERFACE_DEPTH`), the unit normal n_i = -grad c_i /
+//!    |grad c_i| points out of the liquid;
 //! 2. **curvature**: kappa_i = div n from the reliable neighbours only, by the reproducing
 //!    divergence of Adami, Hu & Adams (2010, J. Comput. Phys. 229:5011): sum_j V_j (n_j - n_i)
 //!    . grad_i W_ij divided by the moment of the same neighbours, so that a truncated support
@@ -193,12 +195,33 @@ fn marginal<K: Kernel>(kernel: &K, dimensions: usize, s: f64) -> f64 {
     }
 }
 
-/// How much a normal counts, 0 to 1, from |grad c| (1/m) and h (see `RELIABLE_NORMAL`).
+/// A normal is an interface's only within this many h of the interface, by the particle's
+/// colour read as a depth (`Profile::depth`), fully so up to `FULL_DEPTH` (a smooth ramp
+/// between): the outer two layers of particles (0 and about 0.77 h deep at h = 1.3 dx, the
+/// second at c = 0.91). The gradient alone does not tell the bulk from the surface in 3D:
+/// there the bulk's disorder gives |grad c| h of 0.16 on average and up to 0.4 (measured in a
+/// drop of 6,912 particles resting on a wall, stop 27), above `RELIABLE_NORMAL`, and more than
+/// half of that drop's interior carried normals and a curvature of about -400 1/m, whose
+/// surface force (about 7 m/s^2, per particle and at random) stirred the drop and slid it off
+/// its place on the wall. The colour there is within a few per cent of 1.
+pub const INTERFACE_DEPTH: f64 = 1.0;
+pub const FULL_DEPTH: f64 = 0.75;
+
 #[inline(always)]
-pub fn reliability(gradient: f64, smoothing_length: f64) -> f64 {
-    let x = gradient * smoothing_length / RELIABLE_NORMAL - 1.0;
+fn smooth_step(x: f64) -> f64 {
     let t = x.clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
+}
+
+/// How much a normal counts, 0 to 1, from |grad c| (1/m), the particle's depth below the
+/// interface (m, `Profile::depth` of its colour) and h (see `RELIABLE_NORMAL` and
+/// `INTERFACE_DEPTH`).
+#[inline(always)]
+pub fn reliability(gradient: f64, depth: f64, smoothing_length: f64) -> f64 {
+    let by_gradient = smooth_step(gradient * smoothing_length / RELIABLE_NORMAL - 1.0);
+    let by_depth =
+        smooth_step((INTERFACE_DEPTH - depth / smoothing_length) / (INTERFACE_DEPTH - FULL_DEPTH));
+    by_gradient * by_depth
 }
 
 /// The interface's curvature from the level set's at a particle `depth` below it (see the
@@ -362,13 +385,30 @@ mod tests {
     }
 
     #[test]
-    fn reliability_ramps_from_the_threshold_to_twice_it() {
+    fn reliability_ramps_from_the_threshold_to_twice_it_within_reach_of_the_interface() {
         let h = 0.01;
-        assert_eq!(reliability(0.5 * RELIABLE_NORMAL / h, h), 0.0);
-        assert_eq!(reliability(RELIABLE_NORMAL / h, h), 0.0);
-        assert!((reliability(1.5 * RELIABLE_NORMAL / h, h) - 0.5).abs() < 1e-12);
-        assert_eq!(reliability(2.0 * RELIABLE_NORMAL / h, h), 1.0);
-        assert_eq!(reliability(10.0 / h, h), 1.0);
+        assert_eq!(reliability(0.5 * RELIABLE_NORMAL / h, 0.0, h), 0.0);
+        assert_eq!(reliability(RELIABLE_NORMAL / h, 0.0, h), 0.0);
+        assert!((reliability(1.5 * RELIABLE_NORMAL / h, 0.0, h) - 0.5).abs() < 1e-12);
+        assert_eq!(reliability(2.0 * RELIABLE_NORMAL / h, 0.0, h), 1.0);
+        assert_eq!(reliability(10.0 / h, 0.0, h), 1.0);
+        // Deeper than h below the interface no gradient makes a normal: the bulk's disorder.
+        assert_eq!(reliability(10.0 / h, FULL_DEPTH * h, h), 1.0);
+        let halfway = 0.5 * (FULL_DEPTH + INTERFACE_DEPTH) * h;
+        assert!((reliability(10.0 / h, halfway, h) - 0.5).abs() < 1e-12);
+        assert_eq!(reliability(10.0 / h, INTERFACE_DEPTH * h, h), 0.0);
+        assert_eq!(reliability(10.0 / h, 2.0 * h, h), 0.0);
+        // The outer two layers of a flat interface's particles (h = 1.3 dx) are within reach,
+        // the third is not, in 2D and 3D.
+        for dimensions in [2, 3] {
+            let profile = Profile::new(&CubicSpline::new(h, dimensions), dimensions);
+            let dx = h / 1.3;
+            let layer = |k: f64| 1.0 - profile.beyond(k * dx);
+            let depth = |k: f64| profile.depth(layer(k));
+            assert_eq!(reliability(10.0 / h, depth(0.0), h), 1.0);
+            assert!(reliability(10.0 / h, depth(1.0), h) > 0.9, "{dimensions}D");
+            assert_eq!(reliability(10.0 / h, depth(2.0), h), 0.0);
+        }
     }
 
     #[test]

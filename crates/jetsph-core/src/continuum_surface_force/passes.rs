@@ -498,7 +498,7 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
                 }
             }
             let magnitude = total.norm();
-            let w = reliability(magnitude, h);
+            let w = reliability(magnitude, tension.profile.depth(c), h);
             let mut normal = [0.0; 4];
             let mut raw = [0.0; 4];
             if w > 0.0 {
