@@ -742,6 +742,48 @@ mod tests {
     }
 
     #[test]
+    fn the_bulk_of_a_disordered_drop_feels_no_surface_force() {
+        // A ball 20 dx across, each particle moved by up to 0.15 dx along each axis (a fixed
+        // sequence), as a drop's particles are after it has moved: in 3D that disorder gives
+        // colour gradients as large as a surface's second layer. Only the outer band (the
+        // interface's two layers, within h, and the curvature's smoothing over 2h more) may
+        // feel the surface force; deeper, all but the odd particle beside a void of the
+        // disorder feel none (without the colour's depth in a normal's reliability, 387 of
+        // the 741 did).
+        let dx = 0.001;
+        let h = 1.3 * dx;
+        let mut x = ball::<3>(10.0, dx);
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut jitter = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.3 * dx
+        };
+        for p in &mut x {
+            for k in 0..3 {
+                p[k] += jitter();
+            }
+        }
+        let a = accelerations(&x, dx, 2);
+        let deep = 10.0 * dx - 3.0 * h - 0.5 * dx;
+        let (mut inside, mut pushed) = (0, 0);
+        for (x, a) in x.iter().zip(&a) {
+            if x.norm() < deep {
+                inside += 1;
+                if a.norm() > 0.0 {
+                    pushed += 1;
+                }
+            }
+        }
+        assert!(inside > 300, "{inside}");
+        assert!(
+            pushed * 100 < inside,
+            "{pushed} of {inside} particles deep inside feel a surface force"
+        );
+    }
+
+    #[test]
     fn a_drop_at_rest_is_pulled_in_by_its_surface_in_2d_and_3d() {
         check_drop::<2>(10.0);
         check_drop::<2>(20.0);
