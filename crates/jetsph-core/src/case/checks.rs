@@ -109,11 +109,6 @@ pub const CHECKS: &[(&str, &str)] = &[
         "a wall's `contact_angle_deg` other than 90 without `fluid.surface_tension`",
         "warning: without surface tension the contact angle changes nothing",
     ),
-    (
-        "walls in a 3D case with `fluid.surface_tension`",
-        "warning: the wetting model is validated in 2D; in 3D a drop at rest on a wall starts \
-         to slide within 2 s",
-    ),
 ];
 
 #[derive(Default)]

@@ -310,9 +310,9 @@ pub static FIELDS: &[FieldDoc] = &[
          wall takes the surface force's normal part, and a contact-line force after Huber et \
          al. 2016, sigma (cos theta - cos theta_d), drives the line towards theta. It needs \
          fluid.surface_tension > 0 and does not change the Lennard-Jones force. Validated in \
-         2D (drops on a wall hold 60, 90 and 120 degrees within 5); in 3D a drop at rest on a \
-         wall starts to slide along it within 2 s, and a 3D case with surface tension and \
-         walls says so in its warnings"),
+         2D by `jetsph validate` (drops on a wall hold 60, 90 and 120 degrees within 5); in \
+         3D drops at rest on a wall at the same angles were measured to hold them within 5 \
+         and stay where they are (docs/paper-reproduction.md)"),
     row("fluid_blocks", Objects, "", Optional("no fluid at t = 0"),
         "fluid placed on a lattice of spacing dx at t = 0, each a `box` or a `ball`"),
     row("fluid_blocks[].type", Choice(block_type_names), "", Required,

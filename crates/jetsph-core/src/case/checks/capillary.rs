@@ -20,17 +20,6 @@ pub(super) fn check(case: &Case, findings: &mut Findings) {
         }
         return;
     }
-    if case.dimensions == 3 && !case.walls.is_empty() {
-        // Measured at stop 26 (issue 13): 3D drops on a plane wall, 16 particles across, no
-        // gravity, to 2.5-3 s, at 60, 90 and 120 degrees.
-        findings.warn(
-            "walls",
-            "wetting is validated in 2D only (`jetsph validate`: drops hold 60, 90 and 120 \
-             degrees within 5): in 3D a drop at rest on a wall holds its cap for 0.75 to 2 s and \
-             then starts to slide along the wall, reaching centimetres a second, so read \
-             contact lines and the sheets and rivulets on walls as qualitative",
-        );
-    }
     let h = case.smoothing_length();
     let capillary = capillary_time_step(h, case.fluid.density, sigma);
     let speed = expected_max_speed(case);
@@ -85,7 +74,9 @@ mod tests {
     }
 
     #[test]
-    fn wetting_in_3d_is_a_warning_that_it_is_not_validated() {
+    fn wetting_in_3d_is_no_warning() {
+        // Until stop 27 a 3D case with surface tension and walls warned that drops on a wall
+        // slid; with a normal's reliability bounded by the colour's depth they stay put.
         let mut value = drop_on_wall(0.0728, 60.0, 0.001);
         value["dimensions"] = json!(3);
         // The 2D drop, as deep along z as it is wide along x.
@@ -101,13 +92,12 @@ mod tests {
         }
         value["walls"][0]["point"] = json!([0.0, 0.0, 0.0]);
         value["walls"][0]["normal"] = json!([0.0, 1.0, 0.0]);
+        assert!(warnings(&value).is_empty(), "{:?}", warnings(&value));
+        // The 2D check of an angle without surface tension holds in 3D too.
+        value["fluid"]["surface_tension"] = json!(0.0);
         let got = warnings(&value);
         assert_eq!(got.len(), 1, "{got:?}");
-        assert_eq!(got[0].0, "walls");
-        assert!(got[0].1.contains("validated in 2D only"), "{got:?}");
-        value["fluid"]["surface_tension"] = json!(0.0);
-        value["walls"][0]["contact_angle_deg"] = json!(90.0);
-        assert!(warnings(&value).is_empty());
+        assert_eq!(got[0].0, "walls[0].contact_angle_deg");
     }
 
     #[test]
