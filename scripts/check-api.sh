@@ -29,7 +29,7 @@ fi
 # The binary `cargo test` builds (the test profile, with the features the tests unify), so
 # that after the README's test command nothing is compiled again.
 cargo test --workspace --locked --no-run
-BIN=target/debug/jetsph
+BIN=${CARGO_TARGET_DIR:-target}/debug/jetsph
 
 DATA="$(mktemp -d)"
 SERVER_PID=""
