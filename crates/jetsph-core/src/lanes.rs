@@ -149,15 +149,26 @@ pub struct Lanes<const D: usize> {
 /// Every slot in `j` must hold a record: `blocks::<D>() * (j + 1) <= records.len()`.
 #[inline(always)]
 pub unsafe fn gather<const D: usize>(records: &[f64x4], j: [usize; 4]) -> Lanes<D> {
+    debug_assert!(j.iter().all(|&j| blocks::<D>() * (j + 1) <= records.len()));
+    // SAFETY: the caller's promise.
+    unsafe { gather_from(records.as_ptr(), j) }
+}
+
+/// `gather` from the records at `records`, for a pass whose threads share them through a
+/// pointer (some fill their own slots' records while others read theirs).
+///
+/// # Safety
+/// Every slot in `j` holds a record there, which no thread writes meanwhile.
+#[inline(always)]
+pub unsafe fn gather_from<const D: usize>(records: *const f64x4, j: [usize; 4]) -> Lanes<D> {
     let b = blocks::<D>();
-    debug_assert!(j.iter().all(|&j| b * (j + 1) <= records.len()));
     // SAFETY: the caller's promise.
     let block = |k: usize| unsafe {
         [
-            *records.get_unchecked(b * j[0] + k),
-            *records.get_unchecked(b * j[1] + k),
-            *records.get_unchecked(b * j[2] + k),
-            *records.get_unchecked(b * j[3] + k),
+            *records.add(b * j[0] + k),
+            *records.add(b * j[1] + k),
+            *records.add(b * j[2] + k),
+            *records.add(b * j[3] + k),
         ]
     };
     let mut position = [f64x4::ZERO; D];

@@ -44,8 +44,8 @@ pub use face_screen::Confinement;
 pub(crate) use face_screen::FaceScreen;
 use own_terms::{OwnCapillary, OwnTerms, SharedOut};
 pub(crate) use pair_sums::SharedSums;
-use pair_sums::{PairCapillary, PairSums};
-use records::{fill, rebuild, record_of, Kicked};
+use pair_sums::{PairCapillary, PairSums, SharedRecords};
+use records::{fill, fill_run, rebuild, record_of, Kicked};
 pub use records::{DriftCheck, LastRates};
 
 /// The fixed parameters of the equations.
@@ -339,7 +339,7 @@ impl<const D: usize> RateEvaluator<D> {
                 &source,
             );
         }
-        self.rates(&|i| base.is_fluid(i), None)
+        self.found(&|i| base.is_fluid(i), None)
     }
 
     /// What keeps the fluid in front of the walls (for the schemes' final updates).
@@ -362,11 +362,31 @@ impl<const D: usize> RateEvaluator<D> {
         out: Option<(&mut [Vector<D>], &mut [f64])>,
     ) -> RateBounds {
         let n = state.len();
+        let current = self.lists.reference().len() == n && self.grid.cell_order().len() == n;
+        if current && self.fills_in_pair_pass() {
+            // The records are filled in the pair pass's first colour, each task its own slots,
+            // and the same tasks check that the lists still hold; when they do not, the pass
+            // stops and what it wrote is thrown away: the grid and lists are rebuilt for this
+            // state, and the rates found as below.
+            self.records.resize(n * lanes::blocks::<D>(), f64x4::ZERO);
+            let mut out = out;
+            let again = out.as_mut().map(|(a, d)| (&mut **a, &mut **d));
+            if let Some(bounds) = self.rates(&|i| state.is_fluid(i), again, Some(state)) {
+                return bounds;
+            }
+            rebuild(
+                &mut self.grid,
+                &mut self.lists,
+                &mut self.records,
+                &self.model.eos,
+                state,
+            );
+            return self.found(&|i| state.is_fluid(i), out);
+        }
         // The records are filled in the grid's slot order, and the same pass checks that the
         // lists still hold; when they do not, the grid and lists are rebuilt for this state
         // and the records refilled in the new order.
-        let current = self.lists.reference().len() == n
-            && self.grid.cell_order().len() == n
+        let current = current
             && fill(
                 &mut self.records,
                 self.grid.cell_order(),
@@ -383,21 +403,45 @@ impl<const D: usize> RateEvaluator<D> {
                 state,
             );
         }
-        self.rates(&|i| state.is_fluid(i), out)
+        self.found(&|i| state.is_fluid(i), out)
     }
 
-    /// The rates at the state in the records: the pair sums, then each particle's own terms.
-    fn rates(
+    /// Whether the pair pass may fill the records itself, in its first colour: each task
+    /// there reads only the records of its own two slabs. Not with surface tension, whose
+    /// passes read the records before the pair pass, nor with a no-slip wall and a viscous
+    /// fluid, whose drag reads the records around a particle's mirror image, which may lie in
+    /// a slab of another task.
+    fn fills_in_pair_pass(&self) -> bool {
+        let drag =
+            self.model.kinematic_viscosity > 0.0 && self.model.faces.iter().any(|f| f.no_slip);
+        self.model.surface_tension.is_none() && !drag
+    }
+
+    /// `rates` at the state in the records, which are made.
+    fn found(
         &mut self,
         is_fluid: &(impl Fn(usize) -> bool + Sync),
         out: Option<(&mut [Vector<D>], &mut [f64])>,
     ) -> RateBounds {
+        self.rates(is_fluid, out, None::<&StateView<'_, D>>)
+            .expect("a pass that does not fill the records runs to its end")
+    }
+
+    /// The rates at the state in the records, or with `fill` at that state, whose records the
+    /// pair pass makes (`None` if the lists no longer hold for it): the pair sums, then each
+    /// particle's own terms.
+    fn rates<S: StateSource<D>>(
+        &mut self,
+        is_fluid: &(impl Fn(usize) -> bool + Sync),
+        out: Option<(&mut [Vector<D>], &mut [f64])>,
+        fill: Option<&S>,
+    ) -> Option<RateBounds> {
         let n = self.records.len() / lanes::blocks::<D>();
         self.sums.resize(n, f64x4::ZERO);
         let h = self.model.smoothing_length;
         match self.model.kernel {
-            KernelKind::CubicSpline => self.sum(CubicSpline::new(h, D), is_fluid, out),
-            KernelKind::WendlandC2 => self.sum(WendlandC2::new(h, D), is_fluid, out),
+            KernelKind::CubicSpline => self.sum(CubicSpline::new(h, D), is_fluid, out, fill),
+            KernelKind::WendlandC2 => self.sum(WendlandC2::new(h, D), is_fluid, out, fill),
         }
     }
 
@@ -407,12 +451,14 @@ impl<const D: usize> RateEvaluator<D> {
     /// in the same schedule, and this pass adds the force.
     // Never inlined: the pass shows in a profile under its own name.
     #[inline(never)]
-    fn sum<K: Kernel>(
+    fn sum<K: Kernel, S: StateSource<D>>(
         &mut self,
         kernel: K,
         is_fluid: &(impl Fn(usize) -> bool + Sync),
         out: Option<(&mut [Vector<D>], &mut [f64])>,
-    ) -> RateBounds {
+        fill: Option<&S>,
+    ) -> Option<RateBounds> {
+        debug_assert!(fill.is_none() || self.fills_in_pair_pass());
         let surface = match (&self.model.surface_tension, &mut self.capillary) {
             (Some(tension), Some((screen, capillary))) => {
                 let geometry = Geometry {
@@ -430,6 +476,9 @@ impl<const D: usize> RateEvaluator<D> {
             _ => None,
         };
         let sums = SharedSums::of(&mut self.sums);
+        // Shared through a pointer from here on: with `fill`, the first colour's tasks write
+        // them (see `SharedRecords`).
+        let records = SharedRecords::<D>::of(&mut self.records);
         let (pair_capillary, own_capillary) = match surface {
             Some((tension, screen, capillary)) => {
                 let smoothing = SharedSums::of(&mut capillary.smoothing);
@@ -457,7 +506,7 @@ impl<const D: usize> RateEvaluator<D> {
             kernel,
             model: &self.model,
             grid: &self.grid,
-            records: &self.records,
+            records,
             sums,
             capillary: pair_capillary,
         };
@@ -466,7 +515,7 @@ impl<const D: usize> RateEvaluator<D> {
             model: &self.model,
             screen: &self.screen,
             grid: &self.grid,
-            records: &self.records,
+            records,
             sums,
             is_fluid,
             out: out.map(|(a, d)| (SharedOut(a.as_mut_ptr()), SharedOut(d.as_mut_ptr()))),
@@ -478,15 +527,27 @@ impl<const D: usize> RateEvaluator<D> {
         // coefficients where the case leaves them out (adding exactly nothing).
         let extras = surface || self.model.kinematic_viscosity > 0.0 || self.model.delta.is_some();
         let periodic = self.grid.is_periodic();
-        // SAFETY (clear, pairs): the schedule gives each task slots that no other task of its
-        // colour touches.
-        let bounds = lists.in_two_colours(
+        let order = self.grid.cell_order();
+        let (reference, limit) = (lists.reference(), lists.drift_limit_squared());
+        let eos = &self.model.eos;
+        // SAFETY (prepare, pairs): the schedule gives each task slots that no other task of its
+        // colour touches, and in the first colour, the slots of the two slabs whose records
+        // its pairs read (`NeighbourLists::in_two_colours_prepared`).
+        let bounds = lists.in_two_colours_prepared(
             wraps,
             |slots| unsafe {
+                if let Some(state) = fill {
+                    let records = records.slots_mut(slots.clone());
+                    let (order, reference) = (&order[slots.clone()], &reference[slots.clone()]);
+                    if fill_run(records, order, Some(reference), limit, eos, state) {
+                        return false;
+                    }
+                }
                 sums.clear(slots.clone());
                 if let Some(smoothing) = smoothing {
                     smoothing.clear(slots);
                 }
+                true
             },
             |s| match (periodic, extras, surface) {
                 (false, false, _) => pairs.slab::<false, false, false>(lists, s),
@@ -499,11 +560,11 @@ impl<const D: usize> RateEvaluator<D> {
             |slots| own.finish(slots),
             || own.none(),
             RateBounds::max,
-        );
-        RateBounds {
+        )?;
+        Some(RateBounds {
             speed: bounds.speed.sqrt(),
             sound_speed: bounds.sound_speed,
             acceleration: bounds.acceleration.sqrt(),
-        }
+        })
     }
 }

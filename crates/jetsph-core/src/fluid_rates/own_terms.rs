@@ -3,7 +3,7 @@
 
 use wide::f64x4;
 
-use super::{FaceScreen, FluidModel, RateBounds, SharedSums};
+use super::{FaceScreen, FluidModel, RateBounds, SharedRecords, SharedSums};
 use crate::continuum_surface_force::SurfaceTension;
 use crate::kernel::Kernel;
 use crate::lanes::{self, Record};
@@ -19,7 +19,7 @@ pub(super) struct OwnTerms<'a, const D: usize, K: Kernel, F> {
     pub(super) model: &'a FluidModel<D>,
     pub(super) screen: &'a FaceScreen<D>,
     pub(super) grid: &'a CellGrid<D>,
-    pub(super) records: &'a [f64x4],
+    pub(super) records: SharedRecords<D>,
     pub(super) sums: SharedSums,
     pub(super) is_fluid: &'a F,
     pub(super) out: Option<(SharedOut<Vector<D>>, SharedOut<f64>)>,
@@ -93,7 +93,6 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
     pub(super) fn finish(&self, slots: std::ops::Range<usize>) -> RateBounds {
         let model = self.model;
         let blocks = lanes::blocks::<D>();
-        let records = self.records;
         let order = self.grid.cell_order();
         let wall_reach = model.wall_model.reach();
         let viscous = model.kinematic_viscosity > 0.0;
@@ -101,7 +100,8 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
         let mut bounds = self.none();
         let gravity = lanes::sum_block(model.gravity, 0.0);
         // The slab's records and order slices walked together: no bounds check per slot.
-        let slab_records = records[blocks * slots.start..blocks * slots.end].chunks_exact(blocks);
+        // SAFETY: the slab's records are made, and no thread writes them meanwhile.
+        let slab_records = unsafe { self.records.slots(slots.clone()) }.chunks_exact(blocks);
         for ((k, &i), record) in slots.clone().zip(&order[slots]).zip(slab_records) {
             let i = i as usize;
             let (a, drho) = if (self.is_fluid)(i) {
@@ -152,7 +152,7 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
 
     fn no_slip(&self, face: &WallFace<D>, distance: f64, me: &Record<D>) -> Vector<D> {
         let model = self.model;
-        let (records, blocks, order) = (self.records, lanes::blocks::<D>(), self.grid.cell_order());
+        let (records, order) = (self.records, self.grid.cell_order());
         crate::no_slip::no_slip_drag(
             &self.kernel,
             NoSlipFluid {
@@ -161,10 +161,14 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
                 smoothing_length: model.smoothing_length,
             },
             self.grid,
-            |slot| lanes::position::<D>(&records[blocks * slot..]),
+            // SAFETY: every slot is below the particle count, and its record made and
+            // written by no thread meanwhile: the drag is only found where every record is
+            // (see `RateEvaluator::sum`).
+            |slot| lanes::position::<D>(unsafe { records.slot(slot) }),
             |slot| {
                 (self.is_fluid)(order[slot] as usize).then(|| {
-                    let other = lanes::unpack::<D>(&records[blocks * slot..]);
+                    // SAFETY: as above.
+                    let other = lanes::unpack::<D>(unsafe { records.slot(slot) });
                     (other.velocity, other.density)
                 })
             },

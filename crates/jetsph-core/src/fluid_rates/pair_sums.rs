@@ -71,13 +71,72 @@ impl SharedSums {
     }
 }
 
+/// The records, shared by the threads of a pass through a pointer: in a pass that fills them
+/// (`NeighbourLists::in_two_colours_prepared`), each task of the first colour writes its own
+/// slots' records while the others read theirs, so no reference may span the whole array.
+#[derive(Clone, Copy)]
+pub(crate) struct SharedRecords<const D: usize>(*mut f64x4, usize);
+
+// SAFETY: the threads write only the records of their own slots, and read records no thread
+// writes meanwhile (see `NeighbourLists`).
+unsafe impl<const D: usize> Sync for SharedRecords<D> {}
+unsafe impl<const D: usize> Send for SharedRecords<D> {}
+
+impl<const D: usize> SharedRecords<D> {
+    /// The records held in `values`, shared.
+    pub(crate) fn of(values: &mut [f64x4]) -> Self {
+        Self(values.as_mut_ptr(), values.len())
+    }
+
+    /// The records of `slots`, one after another.
+    ///
+    /// # Safety
+    /// They exist, and no thread writes them while the slice is used.
+    #[inline(always)]
+    pub(crate) unsafe fn slots<'a>(self, slots: std::ops::Range<usize>) -> &'a [f64x4] {
+        let b = lanes::blocks::<D>();
+        debug_assert!(slots.start <= slots.end && b * slots.end <= self.1);
+        unsafe { std::slice::from_raw_parts(self.0.add(b * slots.start), b * slots.len()) }
+    }
+
+    /// Slot `k`'s record.
+    ///
+    /// # Safety
+    /// As `slots`.
+    #[inline(always)]
+    pub(crate) unsafe fn slot<'a>(self, k: usize) -> &'a [f64x4] {
+        unsafe { self.slots(k..k + 1) }
+    }
+
+    /// The records of `slots`, to write.
+    ///
+    /// # Safety
+    /// They exist, and no other thread touches them while the slice is used.
+    #[inline(always)]
+    pub(crate) unsafe fn slots_mut<'a>(self, slots: std::ops::Range<usize>) -> &'a mut [f64x4] {
+        let b = lanes::blocks::<D>();
+        debug_assert!(slots.start <= slots.end && b * slots.end <= self.1);
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(b * slots.start), b * slots.len()) }
+    }
+
+    /// The records of slots `j`, lane by lane (`lanes::gather`).
+    ///
+    /// # Safety
+    /// As `slots`, for each slot of `j`.
+    #[inline(always)]
+    pub(crate) unsafe fn gather(self, j: [usize; 4]) -> lanes::Lanes<D> {
+        debug_assert!(j.iter().all(|&j| lanes::blocks::<D>() * (j + 1) <= self.1));
+        unsafe { lanes::gather_from::<D>(self.0, j) }
+    }
+}
+
 /// Everything the pair loop reads, gathered so that one particle's sums are one function whose
 /// accumulators live in registers.
 pub(super) struct PairSums<'a, const D: usize, K: Kernel> {
     pub(super) kernel: K,
     pub(super) model: &'a FluidModel<D>,
     pub(super) grid: &'a CellGrid<D>,
-    pub(super) records: &'a [f64x4],
+    pub(super) records: SharedRecords<D>,
     pub(super) sums: SharedSums,
     pub(super) capillary: Option<PairCapillary<'a>>,
 }
@@ -135,7 +194,6 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         // m F(r) per pair: the mass is in the kernel.
         let kernel = self.kernel.scaled(model.mass);
         let records = self.records;
-        let blocks = lanes::blocks::<D>();
         let h = model.smoothing_length;
         let (alpha, beta, eta_squared, nu) = (
             model.alpha,
@@ -155,7 +213,8 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
                 *p = self.grid.period(axis).map_or((0.0, 0.0), |l| (l, 1.0 / l));
             }
         }
-        let me = lanes::unpack::<D>(&records[blocks * k..]);
+        // SAFETY: slot k is in this slab, whose records no thread writes meanwhile.
+        let me = lanes::unpack::<D>(unsafe { records.slot(k) });
 
         let splat = f64x4::splat;
         let (rho_i, p_i, c_i, inverse_rho_i) = (
@@ -178,9 +237,10 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         };
         let (mut weighted, mut weights) = (f64x4::ZERO, f64x4::ZERO);
         for j in list.chunks() {
-            // SAFETY: every listed slot is below the particle count (checked when the lists
-            // are built), and `fill` made a record for each.
-            let other = unsafe { lanes::gather::<D>(records, j) };
+            // SAFETY: every listed slot is below the particle count and in this slab or the
+            // next (checked when the lists are built), whose records are made and which no
+            // thread writes meanwhile.
+            let other = unsafe { records.gather(j) };
             let mut r_ij = [f64x4::ZERO; D];
             let mut v_ij = [f64x4::ZERO; D];
             for k in 0..D {

@@ -137,18 +137,34 @@ pub(super) fn fill<const D: usize, S: StateSource<D>>(
         .enumerate()
         .map(|(chunk, (records, order))| {
             let reference = lists.map(|_| &reference[chunk * CHUNK..][..order.len()]);
-            let mut moved = false;
-            for (k, (record, &i)) in records.chunks_exact_mut(blocks).zip(order).enumerate() {
-                let x = state.state(i as usize);
-                lanes::pack(&record_of(eos, x), record);
-                if let Some(reference) = reference {
-                    moved |= (x.0 - reference[k]).norm_squared() > limit;
-                }
-            }
-            moved
+            fill_run(records, order, reference, limit, eos, state)
         })
         .reduce(|| false, |a, b| a | b);
     !moved
+}
+
+/// The records of a run of slots, whose particles `order` gives, into `records` (theirs
+/// only); with `reference` (theirs too), returns whether any particle has moved more than
+/// `limit` (squared, m^2) from it. A plain loop with its finding in a register.
+#[inline(always)]
+pub(super) fn fill_run<const D: usize, S: StateSource<D>>(
+    records: &mut [f64x4],
+    order: &[u32],
+    reference: Option<&[Vector<D>]>,
+    limit: f64,
+    eos: &Tait,
+    state: &S,
+) -> bool {
+    let blocks = lanes::blocks::<D>();
+    let mut moved = false;
+    for (k, (record, &i)) in records.chunks_exact_mut(blocks).zip(order).enumerate() {
+        let x = state.state(i as usize);
+        lanes::pack(&record_of(eos, x), record);
+        if let Some(reference) = reference {
+            moved |= (x.0 - reference[k]).norm_squared() > limit;
+        }
+    }
+    moved
 }
 
 /// Re-sorts the grid for `state`, fills the records in the new order and builds the lists.

@@ -1,5 +1,7 @@
 //! Verlet lists over the cell grid: each pair once, in slabs summed in two colours.
 
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 
 use super::slot_entries::{Entry, Slab, SlabEntries};
@@ -136,7 +138,8 @@ impl<const D: usize> NeighbourLists<D> {
     }
 
     /// One pass over every pair in two colours, the schedule every pair loop shares: the even
-    /// slabs in parallel, then the odd ones. For an even slab s, `clear(slots)` first clears
+    /// slabs in parallel, and each odd one once the even ones beside it are done (see
+    /// `in_two_colours_prepared`). For an even slab s, `clear(slots)` first clears
     /// the sums of slabs s and s + 1, which only this task and the odd slab's touch; then
     /// `pairs(s)` adds slab s's pairs to the slots of slabs s and s + 1; `finish(slots)` is
     /// called once for each slab, as soon as no pair is left to add to it (slab 0 in the first
@@ -152,39 +155,87 @@ impl<const D: usize> NeighbourLists<D> {
         none: impl Fn() -> R + Sync,
         combine: impl Fn(R, R) -> R + Sync,
     ) -> R {
+        let prepare = |slots| {
+            clear(slots);
+            true
+        };
+        self.in_two_colours_prepared(wraps, prepare, pairs, finish, none, combine)
+            .expect("a clear never stops the pass")
+    }
+
+    /// `in_two_colours` with a `prepare(slots)` in place of the clear, which may also make
+    /// what the pairs of those slots read (the slots of slabs s and s + 1, which only this
+    /// task reads until it ends): the records of a rate evaluation, filled in the first
+    /// colour's tasks rather than in a parallel pass of their own before them. Where a
+    /// `prepare` returns false, the first colour's tasks that have not prepared yet skip their
+    /// slabs, no second-colour task waiting on a skipped one runs, and the pass returns
+    /// `None`: what it wrote is then to be thrown away.
+    ///
+    /// The two colours are one parallel pass, with no wait for the whole first colour between
+    /// them: an odd slab's task touches the slots of its own slab and the next only, which
+    /// only the first-colour tasks of the slabs on either side of it touch besides (and of
+    /// slab 0, after the last slab, where the last axis wraps), so it runs as soon as those
+    /// have ended, on the thread that ends the last of them. Each slot's sums are then added
+    /// in the same order as in two passes one after the other: its first-colour task's pairs,
+    /// then its second-colour task's.
+    pub fn in_two_colours_prepared<R: Send>(
+        &self,
+        wraps: bool,
+        prepare: impl Fn(std::ops::Range<usize>) -> bool + Sync,
+        pairs: impl Fn(usize) + Sync,
+        finish: impl Fn(std::ops::Range<usize>) -> R + Sync,
+        none: impl Fn() -> R + Sync,
+        combine: impl Fn(R, R) -> R + Sync,
+    ) -> Option<R> {
         let slabs = self.slabs();
-        let mut total = none();
-        for colour in 0..2 {
-            let found = (0..(slabs + 1 - colour) / 2)
-                .into_par_iter()
-                .with_min_len(1)
-                .map(|t| {
-                    let s = colour + 2 * t;
-                    if colour == 0 {
-                        clear(self.slab(s).start..self.slab((s + 1).min(slabs - 1)).end);
+        let stopped = AtomicBool::new(false);
+        // How many first-colour tasks each odd slab's task waits for (`waits_for`).
+        let waiting: Vec<AtomicUsize> = (1..slabs)
+            .step_by(2)
+            .map(|s| AtomicUsize::new(waits_for(s, slabs, wraps).iter().flatten().count()))
+            .collect();
+        let odd = |s: usize| {
+            pairs(s);
+            let mut found = finish(self.slab(s));
+            let next = if s + 1 < slabs {
+                Some(s + 1)
+            } else {
+                wraps.then_some(0)
+            };
+            if let Some(next) = next {
+                found = combine(found, finish(self.slab(next)));
+            }
+            found
+        };
+        let found = (0..slabs.div_ceil(2))
+            .into_par_iter()
+            .with_min_len(1)
+            .map(|t| {
+                let s = 2 * t;
+                if stopped.load(Ordering::Relaxed)
+                    || !prepare(self.slab(s).start..self.slab((s + 1).min(slabs - 1)).end)
+                {
+                    stopped.store(true, Ordering::Relaxed);
+                    return none();
+                }
+                pairs(s);
+                let mut found = if s == 0 && !wraps {
+                    finish(self.slab(0))
+                } else {
+                    none()
+                };
+                for odd_slab in waited_on_by(s, slabs, wraps).into_iter().flatten() {
+                    // The last of an odd task's first-colour tasks to end runs it; the
+                    // acquire sees everything the other one wrote.
+                    if waiting[odd_slab / 2].fetch_sub(1, Ordering::AcqRel) == 1 {
+                        found = combine(found, odd(odd_slab));
                     }
-                    pairs(s);
-                    if colour == 0 {
-                        if s == 0 && !wraps {
-                            return finish(self.slab(0));
-                        }
-                        return none();
-                    }
-                    let mut found = finish(self.slab(s));
-                    let next = if s + 1 < slabs {
-                        Some(s + 1)
-                    } else {
-                        wraps.then_some(0)
-                    };
-                    if let Some(next) = next {
-                        found = combine(found, finish(self.slab(next)));
-                    }
-                    found
-                })
-                .reduce(&none, &combine);
-            total = combine(total, found);
-        }
-        total
+                }
+                found
+            })
+            .reduce(&none, &combine);
+        // The join of the tasks orders their stores before this load.
+        (!stopped.load(Ordering::Relaxed)).then_some(found)
     }
 
     /// Builds the lists on `grid`, which is current for the particles, whose positions in
@@ -340,6 +391,28 @@ pub enum SlabLists<'a> {
     Near(Slab<'a, u16>),
     /// Each entry the 32-bit slot, where some distance did not fit in 16 bits.
     Far(Slab<'a, u32>),
+}
+
+/// The first-colour (even) slabs whose tasks odd slab `s`'s task waits for, of `slabs`: those
+/// that touch the slots of slabs s and s + 1, each once (with two slabs and a wrapping axis,
+/// slab 0 is both the one before slab 1 and the one after it).
+fn waits_for(s: usize, slabs: usize, wraps: bool) -> [Option<usize>; 2] {
+    let after = if s + 1 < slabs {
+        Some(s + 1)
+    } else {
+        (wraps && s != 1).then_some(0)
+    };
+    [Some(s - 1), after]
+}
+
+/// The odd slabs whose tasks wait for even slab `e`'s (the inverse of `waits_for`).
+fn waited_on_by(e: usize, slabs: usize, wraps: bool) -> [Option<usize>; 2] {
+    let before = if e > 0 {
+        Some(e - 1)
+    } else {
+        (wraps && slabs > 2).then_some(slabs - 1)
+    };
+    [(e + 1 < slabs).then_some(e + 1), before]
 }
 
 /// Drops empty slabs two at a time from the bounds `slab_start` (a run of empty slabs keeps one
@@ -499,5 +572,89 @@ mod tests {
             vec![0, 0],
             "one empty slab is left when there is nothing"
         );
+    }
+
+    #[test]
+    fn an_odd_slab_waits_for_the_even_ones_beside_it_and_a_failed_prepare_stops_the_pass() {
+        use super::{waited_on_by, waits_for};
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        // The waits and their inverse agree, for open and wrapping axes.
+        for (slabs, wraps) in [(1, false), (2, false), (5, false), (2, true), (6, true)] {
+            for odd in (1..slabs).step_by(2) {
+                for even in (0..slabs).step_by(2) {
+                    assert_eq!(
+                        waits_for(odd, slabs, wraps).contains(&Some(even)),
+                        waited_on_by(even, slabs, wraps).contains(&Some(odd)),
+                        "{slabs} slabs, wrapping {wraps}: {odd} and {even}"
+                    );
+                }
+            }
+        }
+        let (support, skin) = (0.1, 0.01);
+        let mut lists = NeighbourLists::<2>::new(support, skin);
+        let positions = scattered::<2>(900, 11);
+        let mut grid = CellGrid::new(
+            Vector::zero(),
+            Vector::splat(1.0),
+            support + skin,
+            [false; 2],
+        )
+        .unwrap();
+        grid.rebuild(&positions);
+        let order = grid.cell_order().to_vec();
+        lists.build(&grid, |k| positions[order[k] as usize]);
+        let slabs = lists.slabs();
+        assert!(
+            slabs >= 6,
+            "slabs of both colours on either side of the failing one"
+        );
+        let failing = 2 * (slabs / 4);
+        for stop in [None, Some(lists.slab(failing).start)] {
+            let clock = AtomicUsize::new(1);
+            let tick = || clock.fetch_add(1, Ordering::SeqCst);
+            let started: Vec<_> = (0..slabs).map(|_| AtomicUsize::new(0)).collect();
+            let ended: Vec<_> = (0..slabs).map(|_| AtomicUsize::new(0)).collect();
+            let prepared = AtomicUsize::new(0);
+            let finished = AtomicUsize::new(0);
+            let found = lists.in_two_colours_prepared(
+                false,
+                |slots| {
+                    prepared.fetch_add(slots.len(), Ordering::Relaxed);
+                    stop != Some(slots.start)
+                },
+                |s| {
+                    started[s].store(tick(), Ordering::SeqCst);
+                    ended[s].store(tick(), Ordering::SeqCst);
+                },
+                |slots| {
+                    finished.fetch_add(slots.len(), Ordering::Relaxed);
+                    slots.len()
+                },
+                || 0,
+                |a, b| a + b,
+            );
+            let at = |ticks: &[AtomicUsize], s: usize| ticks[s].load(Ordering::SeqCst);
+            if stop.is_none() {
+                // Every slot prepared and finished once, every slab's pairs summed.
+                assert_eq!(found, Some(900));
+                assert_eq!(prepared.load(Ordering::Relaxed), 900);
+                assert_eq!(finished.load(Ordering::Relaxed), 900);
+                for odd in (1..slabs).step_by(2) {
+                    for even in waits_for(odd, slabs, false).into_iter().flatten() {
+                        assert!(
+                            at(&started, odd) > at(&ended, even),
+                            "slab {odd} waits for slab {even}"
+                        );
+                    }
+                }
+                assert!((0..slabs).all(|s| at(&started, s) > 0));
+            } else {
+                assert_eq!(found, None);
+                // Neither the failed task's pairs nor those of the odd slabs beside it ran.
+                for s in [failing - 1, failing, failing + 1] {
+                    assert_eq!(at(&started, s), 0, "slab {s}");
+                }
+            }
+        }
     }
 }
