@@ -78,6 +78,7 @@
 //!   the imbalance of the cap beyond to the line: a 60 degree drop stayed at 64-70 degrees,
 //!   its line pinned by the row of particles on the wall.
 
+mod contact_line;
 pub(crate) mod passes;
 
 use wide::f64x4;

@@ -342,6 +342,17 @@ impl<const D: usize> RateEvaluator<D> {
         self.found(&|i| base.is_fluid(i), None)
     }
 
+    /// The grid, lists and records rebuilt for `state`.
+    fn rebuild_for<S: StateSource<D>>(&mut self, state: &S) {
+        rebuild(
+            &mut self.grid,
+            &mut self.lists,
+            &mut self.records,
+            &self.model.eos,
+            state,
+        );
+    }
+
     /// What keeps the fluid in front of the walls (for the schemes' final updates).
     pub fn confinement(&self) -> &Confinement<D> {
         &self.confinement
@@ -374,13 +385,7 @@ impl<const D: usize> RateEvaluator<D> {
             if let Some(bounds) = self.rates(&|i| state.is_fluid(i), again, Some(state)) {
                 return bounds;
             }
-            rebuild(
-                &mut self.grid,
-                &mut self.lists,
-                &mut self.records,
-                &self.model.eos,
-                state,
-            );
+            self.rebuild_for(state);
             return self.found(&|i| state.is_fluid(i), out);
         }
         // The records are filled in the grid's slot order, and the same pass checks that the
@@ -395,13 +400,7 @@ impl<const D: usize> RateEvaluator<D> {
                 state,
             );
         if !current {
-            rebuild(
-                &mut self.grid,
-                &mut self.lists,
-                &mut self.records,
-                &self.model.eos,
-                state,
-            );
+            self.rebuild_for(state);
         }
         self.found(&|i| state.is_fluid(i), out)
     }
