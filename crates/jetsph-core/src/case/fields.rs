@@ -387,7 +387,9 @@ pub static FIELDS: &[FieldDoc] = &[
         "segment length (2D) or disc diameter (3D)")),
     typed(WALL_GAUGES, row("gauges[].wall", Index, "", Required,
         "index into walls: `wall_force` gives the force the fluid exerts on it (per unit depth in \
-         2D, N/m; N in 3D)")),
+         2D, N/m; N in 3D), the walls' Lennard-Jones force; with `fluid.surface_tension`, on a \
+         wall covered in thin streams it reads high (17% on the round jet at Fr 2: \
+         docs/paper-reproduction.md), and the momentum balance gives the force there")),
     typed(JET_GAUGES, row("gauges[].inlet", Index, "", Required,
         "index into inlets: the jet whose impingement point (where the ballistic path of the \
          nozzle's centre first meets the wall) the gauge measures from")),
