@@ -171,6 +171,45 @@ pub unsafe fn gather_from<const D: usize>(records: *const f64x4, j: [usize; 4]) 
             *records.add(b * j[3] + k),
         ]
     };
+    lanes_of(block)
+}
+
+/// The byte offset of the sum block `offset` slots on (one block a slot). The records of the
+/// same slots lie `blocks::<D>()` times as far on, so a pair loop addresses a neighbour's
+/// record and its sums from this one value, the record's with a scaled index: one shift a
+/// neighbour, where the two strides took a copy and two shifts (`gather_at`).
+#[inline(always)]
+pub fn block_bytes(offset: usize) -> usize {
+    #[allow(unused_mut)]
+    let mut bytes = offset * std::mem::size_of::<f64x4>();
+    // An empty barrier, which keeps the optimiser from folding the records' multiple back
+    // into a shift of its own for each neighbour.
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: no instruction; the value passes through its register unchanged.
+    unsafe {
+        std::arch::asm!("/* {0} */", inout(reg) bytes, options(pure, nomem, nostack, preserves_flags));
+    }
+    bytes
+}
+
+/// `gather_from` for the slots whose sum blocks lie `bytes` (`block_bytes`) past those of the
+/// slot whose record is at `records`.
+///
+/// # Safety
+/// As `gather_from`, for each of those slots.
+#[inline(always)]
+pub unsafe fn gather_at<const D: usize>(records: *const f64x4, bytes: [usize; 4]) -> Lanes<D> {
+    let b = blocks::<D>();
+    // SAFETY: the caller's promise.
+    unsafe {
+        let at = bytes.map(|t| records.byte_add(b * t));
+        lanes_of(|k| [*at[0].add(k), *at[1].add(k), *at[2].add(k), *at[3].add(k)])
+    }
+}
+
+/// Four records side by side from their blocks: `block(k)` is block k of each of the four.
+#[inline(always)]
+fn lanes_of<const D: usize>(block: impl Fn(usize) -> [f64x4; 4]) -> Lanes<D> {
     let mut position = [f64x4::ZERO; D];
     let mut velocity = [f64x4::ZERO; D];
     if D == 2 {
@@ -316,6 +355,20 @@ mod tests {
             assert_eq!(lanes.sound_speed.to_array()[lane], want.sound_speed);
             assert_eq!(lanes.inverse_density.to_array()[lane], want.inverse_density);
         }
+        // The same records addressed from slot 1 by their sum blocks' byte offsets.
+        // SAFETY: slots 1 + offset are below six.
+        let at = unsafe { gather_at::<D>(records[b..].as_ptr(), [4, 0, 3, 0].map(block_bytes)) };
+        for k in 0..D {
+            assert_eq!(at.position[k].to_array(), lanes.position[k].to_array());
+            assert_eq!(at.velocity[k].to_array(), lanes.velocity[k].to_array());
+        }
+        assert_eq!(at.density.to_array(), lanes.density.to_array());
+        assert_eq!(at.pressure_term.to_array(), lanes.pressure_term.to_array());
+        assert_eq!(at.sound_speed.to_array(), lanes.sound_speed.to_array());
+        assert_eq!(
+            at.inverse_density.to_array(),
+            lanes.inverse_density.to_array()
+        );
         let dv: [f64x4; D] =
             std::array::from_fn(|k| f64x4::new(std::array::from_fn(|l| (10 * k + l) as f64)));
         let drho = f64x4::new([0.5, 1.5, 2.5, 3.5]);

@@ -526,6 +526,7 @@ impl<const D: usize> RateEvaluator<D> {
         // coefficients where the case leaves them out (adding exactly nothing).
         let extras = surface || self.model.kinematic_viscosity > 0.0 || self.model.delta.is_some();
         let periodic = self.grid.is_periodic();
+        let linear = self.model.beta == 0.0;
         let order = self.grid.cell_order();
         let (reference, limit) = (lists.reference(), lists.drift_limit_squared());
         let eos = &self.model.eos;
@@ -548,13 +549,17 @@ impl<const D: usize> RateEvaluator<D> {
                 }
                 true
             },
-            |s| match (periodic, extras, surface) {
-                (false, false, _) => pairs.slab::<false, false, false>(lists, s),
-                (false, true, false) => pairs.slab::<false, true, false>(lists, s),
-                (true, false, _) => pairs.slab::<true, false, false>(lists, s),
-                (true, true, false) => pairs.slab::<true, true, false>(lists, s),
-                (false, true, true) => pairs.slab::<false, true, true>(lists, s),
-                (true, true, true) => pairs.slab::<true, true, true>(lists, s),
+            // Only the instances without the extras know beta to be zero: the cases with
+            // the extras are the rarer and costlier, and keep the test in their loop.
+            |s| match (periodic, extras, surface, linear) {
+                (false, false, _, true) => pairs.slab::<false, false, false, true>(lists, s),
+                (false, false, _, false) => pairs.slab::<false, false, false, false>(lists, s),
+                (false, true, false, _) => pairs.slab::<false, true, false, false>(lists, s),
+                (true, false, _, true) => pairs.slab::<true, false, false, true>(lists, s),
+                (true, false, _, false) => pairs.slab::<true, false, false, false>(lists, s),
+                (true, true, false, _) => pairs.slab::<true, true, false, false>(lists, s),
+                (false, true, true, _) => pairs.slab::<false, true, true, false>(lists, s),
+                (true, true, true, _) => pairs.slab::<true, true, true, false>(lists, s),
             },
             |slots| own.finish(slots),
             || own.none(),

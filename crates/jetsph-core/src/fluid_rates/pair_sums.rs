@@ -59,6 +59,20 @@ impl SharedSums {
         unsafe { self.0.add(k).write(value) };
     }
 
+    /// Adds `value` to the sums of the slot whose block lies `bytes` (`lanes::block_bytes`)
+    /// past slot `base`'s.
+    ///
+    /// # Safety
+    /// As `add`, for that slot.
+    #[inline(always)]
+    pub(crate) unsafe fn add_at(self, base: usize, bytes: usize, value: f64x4) {
+        debug_assert!(
+            base * std::mem::size_of::<f64x4>() + bytes < self.1 * std::mem::size_of::<f64x4>()
+        );
+        let sum = unsafe { &mut *self.0.add(base).byte_add(bytes) };
+        *sum += value;
+    }
+
     /// Adds `value` to slot `k`'s sums.
     ///
     /// # Safety
@@ -99,6 +113,21 @@ impl<const D: usize> SharedRecords<D> {
         unsafe { std::slice::from_raw_parts(self.0.add(b * slots.start), b * slots.len()) }
     }
 
+    /// The records of the slots whose sum blocks lie `bytes` (`lanes::block_bytes`) past slot
+    /// `base`'s, lane by lane (`lanes::gather_at`).
+    ///
+    /// # Safety
+    /// As `slots`, for each of those slots.
+    #[inline(always)]
+    pub(crate) unsafe fn gather_at(self, base: usize, bytes: [usize; 4]) -> lanes::Lanes<D> {
+        let b = lanes::blocks::<D>();
+        debug_assert!(bytes
+            .iter()
+            .all(|&t| b * (base + 1) * std::mem::size_of::<f64x4>() + b * t
+                <= self.1 * std::mem::size_of::<f64x4>()));
+        unsafe { lanes::gather_at::<D>(self.0.add(b * base), bytes) }
+    }
+
     /// Slot `k`'s record.
     ///
     /// # Safety
@@ -117,16 +146,6 @@ impl<const D: usize> SharedRecords<D> {
         let b = lanes::blocks::<D>();
         debug_assert!(slots.start <= slots.end && b * slots.end <= self.1);
         unsafe { std::slice::from_raw_parts_mut(self.0.add(b * slots.start), b * slots.len()) }
-    }
-
-    /// The records of slots `j`, lane by lane (`lanes::gather`).
-    ///
-    /// # Safety
-    /// As `slots`, for each slot of `j`.
-    #[inline(always)]
-    pub(crate) unsafe fn gather(self, j: [usize; 4]) -> lanes::Lanes<D> {
-        debug_assert!(j.iter().all(|&j| lanes::blocks::<D>() * (j + 1) <= self.1));
-        unsafe { lanes::gather_from::<D>(self.0, j) }
     }
 }
 
@@ -154,7 +173,12 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     // constants of the pair terms (the kernel's, the viscosity's, their splats) are made once
     // per slab, not once per particle; never inlined itself, so that it shows in a profile.
     #[inline(never)]
-    pub(super) fn slab<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool>(
+    pub(super) fn slab<
+        const PERIODIC: bool,
+        const EXTRAS: bool,
+        const SURFACE: bool,
+        const LINEAR: bool,
+    >(
         &self,
         lists: &NeighbourLists<D>,
         s: usize,
@@ -162,12 +186,12 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         match lists.slab_lists(s) {
             SlabLists::Near(slab) => {
                 for k in lists.slab(s) {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, _>(k, slab.list(k));
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, slab.list(k));
                 }
             }
             SlabLists::Far(slab) => {
                 for k in lists.slab(s) {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, _>(k, slab.list(k));
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, slab.list(k));
                 }
             }
         }
@@ -177,20 +201,29 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// added to both. `PERIODIC` folds separations to their nearest image; `EXTRAS` adds the
     /// laminar term and density diffusion (each with a zero coefficient when the case leaves it
     /// out); `SURFACE` the smoothing of the interface curvature for the surface force (see
-    /// `continuum_surface_force`). Each is a separate instance, so that the common case carries
-    /// none of them.
+    /// `continuum_surface_force`); `LINEAR` says that beta is zero (the artificial viscosity is
+    /// then linear in mu), where the loop would otherwise test it once per four pairs (five
+    /// instructions of about 120, which the optimiser did not hoist). Each is a separate
+    /// instance, so that the common case carries none of them.
     ///
     /// One division serves the pair: 1 / (r (r^2 + eta^2) (rho_i + rho_j)) gives both 1/r for
     /// the kernel and the artificial viscosity's 1 / ((r^2 + eta^2) rho_mean), and the viscosity
     /// is selected, not branched on: whether a pair approaches is a coin toss in a moving flow
     /// (whether beta is zero is the same for every pair, and costs no misprediction).
     #[inline(always)]
-    fn pair_sums<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool, E: Entry>(
+    fn pair_sums<
+        const PERIODIC: bool,
+        const EXTRAS: bool,
+        const SURFACE: bool,
+        const LINEAR: bool,
+        E: Entry,
+    >(
         &self,
         k: usize,
         list: List<'_, E>,
     ) {
         let model = self.model;
+        debug_assert!(!LINEAR || model.beta == 0.0, "a linear viscosity with beta");
         // m F(r) per pair: the mass is in the kernel.
         let kernel = self.kernel.scaled(model.mass);
         let records = self.records;
@@ -236,11 +269,15 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             [0.0; 4]
         };
         let (mut weighted, mut weights) = (f64x4::ZERO, f64x4::ZERO);
-        for j in list.chunks() {
+        // The neighbours' records and sums are addressed from the list's base, each by one
+        // byte offset (`lanes::block_bytes`).
+        let base = list.base();
+        for offsets in list.offset_chunks() {
+            let bytes = offsets.map(lanes::block_bytes);
             // SAFETY: every listed slot is below the particle count and in this slab or the
             // next (checked when the lists are built), whose records are made and which no
             // thread writes meanwhile.
-            let other = unsafe { records.gather(j) };
+            let other = unsafe { records.gather_at(base, bytes) };
             let mut r_ij = [f64x4::ZERO; D];
             let mut v_ij = [f64x4::ZERO; D];
             for k in 0..D {
@@ -268,7 +305,7 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             // (beta mu - alpha c_mean) mu / rho_mean, with mu_over_rho = mu / rho_mean.
             let mu_over_rho = splat(2.0 * h) * v_dot_r * (shared * r);
             let c_sum = c_i + other.sound_speed;
-            let viscosity = if beta == 0.0 {
+            let viscosity = if LINEAR || beta == 0.0 {
                 splat(-0.5 * alpha) * c_sum * mu_over_rho
             } else {
                 (splat(0.5 * beta) * rho_sum).mul_add(mu_over_rho, splat(-0.5 * alpha) * c_sum)
@@ -309,9 +346,10 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             for lane in 0..LANES {
                 // SAFETY: slot j[lane] is in this slab or the next (`NeighbourLists`), which no
                 // other thread of this colour touches.
-                unsafe { self.sums.add(j[lane], by_lane[lane]) };
+                unsafe { self.sums.add_at(base, bytes[lane], by_lane[lane]) };
             }
             if let (true, Some(smoothing)) = (SURFACE, smoothing) {
+                let j = offsets.map(|o| base + o);
                 let theirs = gather_rows(curvature, j);
                 let w = unless_self(kernel.values(r), k, j);
                 let to_i = w * other.inverse_density * theirs[1];

@@ -19,8 +19,15 @@ pub trait Entry: Copy + Send + Sync + 'static {
     fn holds(owner: usize, slots: &Range<usize>) -> bool;
     /// The entry naming `slot` in the list of slot `owner` (which `holds` admits).
     fn of(slot: usize, owner: usize) -> Self;
-    /// The slot this entry names in the list of slot `owner`.
-    fn slot(self, owner: usize) -> usize;
+    /// The slot this entry names in the list of slot `owner`: `base(owner) + offset()`.
+    #[inline(always)]
+    fn slot(self, owner: usize) -> usize {
+        Self::base(owner) + self.offset()
+    }
+    /// The slot the entries of slot `owner`'s list count from (see `List::offset_chunks`).
+    fn base(owner: usize) -> usize;
+    /// How far this entry's slot lies past its list's `base`.
+    fn offset(self) -> usize;
 }
 
 impl Entry for u16 {
@@ -36,8 +43,13 @@ impl Entry for u16 {
     }
 
     #[inline(always)]
-    fn slot(self, owner: usize) -> usize {
-        owner + self as usize
+    fn base(owner: usize) -> usize {
+        owner
+    }
+
+    #[inline(always)]
+    fn offset(self) -> usize {
+        self as usize
     }
 }
 
@@ -54,7 +66,12 @@ impl Entry for u32 {
     }
 
     #[inline(always)]
-    fn slot(self, _owner: usize) -> usize {
+    fn base(_owner: usize) -> usize {
+        0
+    }
+
+    #[inline(always)]
+    fn offset(self) -> usize {
         self as usize
     }
 }
@@ -112,6 +129,22 @@ impl<'a, E: Entry> List<'a, E> {
         self.entries
             .chunks_exact(LANES)
             .map(move |c| [0, 1, 2, 3].map(|l| c[l].slot(owner)))
+    }
+
+    /// The slot the listed slots are counted from: the owner for 16-bit entries, 0 for
+    /// 32-bit ones.
+    #[inline(always)]
+    pub fn base(&self) -> usize {
+        E::base(self.owner)
+    }
+
+    /// The listed slots as offsets past `base()`, `LANES` at a time: a pair loop that
+    /// addresses its arrays from the base once per list saves adding it to every entry.
+    #[inline(always)]
+    pub fn offset_chunks(self) -> impl Iterator<Item = [usize; LANES]> + 'a {
+        self.entries
+            .chunks_exact(LANES)
+            .map(|c| [0, 1, 2, 3].map(|l| c[l].offset()))
     }
 
     /// The listed slots, one at a time.
@@ -191,6 +224,9 @@ mod tests {
             let k = first + i;
             let chunks: Vec<[usize; LANES]> = slab.list(k).chunks().collect();
             assert_eq!(chunks.concat(), *list, "slot {k}");
+            let base = slab.list(k).base();
+            let offsets: Vec<usize> = slab.list(k).offset_chunks().flatten().collect();
+            assert_eq!(offsets.iter().map(|o| base + o).collect::<Vec<_>>(), *list);
             assert_eq!(slab.list(k).slots().collect::<Vec<_>>(), *list, "slot {k}");
         }
     }
