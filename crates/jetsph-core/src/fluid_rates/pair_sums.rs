@@ -278,20 +278,24 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             // next (checked when the lists are built), whose records are made and which no
             // thread writes meanwhile.
             let other = unsafe { records.gather_at(base, bytes) };
-            let mut r_ij = [f64x4::ZERO; D];
-            let mut v_ij = [f64x4::ZERO; D];
+            // r_ji = -r_ij and v_ji = -v_ij, each exactly (rounding to nearest is symmetric, and
+            // so is the periodic fold): the neighbour's lanes minus the particle's splat, which
+            // the subtraction reads from memory, where x_i - x_j took a load of its own. Their
+            // products are those of r_ij and v_ij, bit for bit.
+            let mut r_ji = [f64x4::ZERO; D];
+            let mut v_ji = [f64x4::ZERO; D];
             for k in 0..D {
-                r_ij[k] = splat(me.position[k]) - other.position[k];
+                r_ji[k] = other.position[k] - splat(me.position[k]);
                 if PERIODIC && period[k].0 > 0.0 {
-                    r_ij[k] -= splat(period[k].0) * (r_ij[k] * splat(period[k].1)).round();
+                    r_ji[k] -= splat(period[k].0) * (r_ji[k] * splat(period[k].1)).round();
                 }
-                v_ij[k] = splat(me.velocity[k]) - other.velocity[k];
+                v_ji[k] = other.velocity[k] - splat(me.velocity[k]);
             }
-            let mut r2 = r_ij[0] * r_ij[0];
-            let mut v_dot_r = v_ij[0] * r_ij[0];
+            let mut r2 = r_ji[0] * r_ji[0];
+            let mut v_dot_r = v_ji[0] * r_ji[0];
             for k in 1..D {
-                r2 = r_ij[k].mul_add(r_ij[k], r2);
-                v_dot_r = v_ij[k].mul_add(r_ij[k], v_dot_r);
+                r2 = r_ji[k].mul_add(r_ji[k], r2);
+                v_dot_r = v_ji[k].mul_add(r_ji[k], v_dot_r);
             }
             let r2 = r2.fast_max(splat(smallest_r2));
             let r = r2.sqrt();
@@ -313,13 +317,14 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             };
             let approaching = v_dot_r.simd_lt(f64x4::ZERO);
             let momentum = p_i + other.pressure_term + (viscosity & approaching);
-            let push = momentum * f;
+            // -(momentum F), exactly: times r_ji, it gives r_ij momentum F bit for bit.
+            let pull = -(momentum * f);
             let continuity = v_dot_r * f;
             // What the pair adds to i is subtracted from j (momentum), or added to it
             // (continuity).
             let mut a_j = [f64x4::ZERO; D];
             for k in 0..D {
-                a_j[k] = r_ij[k] * push;
+                a_j[k] = r_ji[k] * pull;
                 sum_a[k] -= a_j[k];
             }
             let mut drho_j = continuity;
@@ -328,9 +333,10 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
                 let laminar = splat(nu) * (inverse_rho_i + other.inverse_density) * (r2 * f)
                     / (r2 + splat(laminar_eps));
                 for k in 0..D {
-                    let term = v_ij[k] * laminar;
-                    sum_a[k] += term;
-                    a_j[k] -= term;
+                    // v_ji laminar, the negated term: subtracted from i, added to j.
+                    let term = v_ji[k] * laminar;
+                    sum_a[k] -= term;
+                    a_j[k] += term;
                 }
                 // m (rho_j - rho_i) F r^2 / (r^2 + eta^2), the last factor from the shared
                 // division.
