@@ -185,13 +185,13 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     ) {
         match lists.slab_lists(s) {
             SlabLists::Near(slab) => {
-                for k in lists.slab(s) {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, slab.list(k));
+                for (k, list) in lists.slab(s).zip(slab.lists()) {
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, list);
                 }
             }
             SlabLists::Far(slab) => {
-                for k in lists.slab(s) {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, slab.list(k));
+                for (k, list) in lists.slab(s).zip(slab.lists()) {
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, list);
                 }
             }
         }

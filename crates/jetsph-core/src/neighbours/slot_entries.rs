@@ -114,6 +114,31 @@ impl<'a, E: Entry> Slab<'a, E> {
     }
 }
 
+impl<'a, E: Entry> Slab<'a, E> {
+    /// Every slot's list, in slot order: one walk over the starts, each list's end the next
+    /// one's start, where `list` looks each slot up with its checks (a fifth of a pair loop's
+    /// instructions in a jet, whose lists are short).
+    #[inline(always)]
+    pub fn lists(self) -> impl Iterator<Item = List<'a, E>> + 'a {
+        let entries = self.entries;
+        let ends = self
+            .starts
+            .get(1..)
+            .unwrap_or(&[])
+            .iter()
+            .map(|&end| end as usize)
+            .chain(std::iter::once(entries.len()));
+        self.starts
+            .iter()
+            .zip(ends)
+            .enumerate()
+            .map(move |(i, (&begin, end))| List {
+                owner: self.first + i,
+                entries: &entries[begin as usize..end],
+            })
+    }
+}
+
 /// One slot's list, padded with the slot itself to whole lanes.
 #[derive(Clone, Copy)]
 pub struct List<'a, E: Entry> {
@@ -220,6 +245,8 @@ mod tests {
             starts: &starts,
             entries: &entries,
         };
+        let walked: Vec<Vec<usize>> = slab.lists().map(|l| l.slots().collect()).collect();
+        assert_eq!(walked, lists, "the walk gives each slot's list");
         for (i, list) in lists.iter().enumerate() {
             let k = first + i;
             let chunks: Vec<[usize; LANES]> = slab.list(k).chunks().collect();
