@@ -169,9 +169,12 @@ pub(super) struct PairCapillary<'a> {
 
 impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// The pairs listed by the slots of slab `s`.
-    // One function per slab with each particle's sums inlined into its loop, so that the
-    // constants of the pair terms (the kernel's, the viscosity's, their splats) are made once
-    // per slab, not once per particle; never inlined itself, so that it shows in a profile.
+    // One function per slab with each particle's sums inlined into its loop; never inlined
+    // itself, so that it shows in a profile. The constants of the pair terms (the kernel's, the
+    // viscosity's, their splats) are still read from the model and made for each particle
+    // (about twenty instructions a particle): made once per slab, they stayed in registers
+    // through the chunk loop, which then spilled its accumulators and ran 3% more instructions
+    // in all on the 2D dam break (branch `speed28-constants-attempt`).
     #[inline(never)]
     pub(super) fn slab<
         const PERIODIC: bool,
