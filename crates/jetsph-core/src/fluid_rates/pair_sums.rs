@@ -59,6 +59,20 @@ impl SharedSums {
         unsafe { self.0.add(k).write(value) };
     }
 
+    /// Adds `value` to the sums of the slot whose block lies `bytes` (`lanes::block_bytes`)
+    /// past slot `base`'s.
+    ///
+    /// # Safety
+    /// As `add`, for that slot.
+    #[inline(always)]
+    pub(crate) unsafe fn add_at(self, base: usize, bytes: usize, value: f64x4) {
+        debug_assert!(
+            base * std::mem::size_of::<f64x4>() + bytes < self.1 * std::mem::size_of::<f64x4>()
+        );
+        let sum = unsafe { &mut *self.0.add(base).byte_add(bytes) };
+        *sum += value;
+    }
+
     /// Adds `value` to slot `k`'s sums.
     ///
     /// # Safety
@@ -99,6 +113,21 @@ impl<const D: usize> SharedRecords<D> {
         unsafe { std::slice::from_raw_parts(self.0.add(b * slots.start), b * slots.len()) }
     }
 
+    /// The records of the slots whose sum blocks lie `bytes` (`lanes::block_bytes`) past slot
+    /// `base`'s, lane by lane (`lanes::gather_at`).
+    ///
+    /// # Safety
+    /// As `slots`, for each of those slots.
+    #[inline(always)]
+    pub(crate) unsafe fn gather_at(self, base: usize, bytes: [usize; 4]) -> lanes::Lanes<D> {
+        let b = lanes::blocks::<D>();
+        debug_assert!(bytes
+            .iter()
+            .all(|&t| b * (base + 1) * std::mem::size_of::<f64x4>() + b * t
+                <= self.1 * std::mem::size_of::<f64x4>()));
+        unsafe { lanes::gather_at::<D>(self.0.add(b * base), bytes) }
+    }
+
     /// Slot `k`'s record.
     ///
     /// # Safety
@@ -117,16 +146,6 @@ impl<const D: usize> SharedRecords<D> {
         let b = lanes::blocks::<D>();
         debug_assert!(slots.start <= slots.end && b * slots.end <= self.1);
         unsafe { std::slice::from_raw_parts_mut(self.0.add(b * slots.start), b * slots.len()) }
-    }
-
-    /// The records of slots `j`, lane by lane (`lanes::gather`).
-    ///
-    /// # Safety
-    /// As `slots`, for each slot of `j`.
-    #[inline(always)]
-    pub(crate) unsafe fn gather(self, j: [usize; 4]) -> lanes::Lanes<D> {
-        debug_assert!(j.iter().all(|&j| lanes::blocks::<D>() * (j + 1) <= self.1));
-        unsafe { lanes::gather_from::<D>(self.0, j) }
     }
 }
 
@@ -150,24 +169,32 @@ pub(super) struct PairCapillary<'a> {
 
 impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// The pairs listed by the slots of slab `s`.
-    // One function per slab with each particle's sums inlined into its loop, so that the
-    // constants of the pair terms (the kernel's, the viscosity's, their splats) are made once
-    // per slab, not once per particle; never inlined itself, so that it shows in a profile.
+    // One function per slab with each particle's sums inlined into its loop; never inlined
+    // itself, so that it shows in a profile. The constants of the pair terms (the kernel's, the
+    // viscosity's, their splats) are still read from the model and made for each particle
+    // (about twenty instructions a particle): made once per slab, they stayed in registers
+    // through the chunk loop, which then spilled its accumulators and ran 3% more instructions
+    // in all on the 2D dam break (branch `speed28-constants-attempt`).
     #[inline(never)]
-    pub(super) fn slab<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool>(
+    pub(super) fn slab<
+        const PERIODIC: bool,
+        const EXTRAS: bool,
+        const SURFACE: bool,
+        const LINEAR: bool,
+    >(
         &self,
         lists: &NeighbourLists<D>,
         s: usize,
     ) {
         match lists.slab_lists(s) {
             SlabLists::Near(slab) => {
-                for k in lists.slab(s) {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, _>(k, slab.list(k));
+                for (k, list) in lists.slab(s).zip(slab.lists()) {
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, list);
                 }
             }
             SlabLists::Far(slab) => {
-                for k in lists.slab(s) {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, _>(k, slab.list(k));
+                for (k, list) in lists.slab(s).zip(slab.lists()) {
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, list);
                 }
             }
         }
@@ -177,20 +204,29 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// added to both. `PERIODIC` folds separations to their nearest image; `EXTRAS` adds the
     /// laminar term and density diffusion (each with a zero coefficient when the case leaves it
     /// out); `SURFACE` the smoothing of the interface curvature for the surface force (see
-    /// `continuum_surface_force`). Each is a separate instance, so that the common case carries
-    /// none of them.
+    /// `continuum_surface_force`); `LINEAR` says that beta is zero (the artificial viscosity is
+    /// then linear in mu), where the loop would otherwise test it once per four pairs (five
+    /// instructions of about 120, which the optimiser did not hoist). Each is a separate
+    /// instance, so that the common case carries none of them.
     ///
     /// One division serves the pair: 1 / (r (r^2 + eta^2) (rho_i + rho_j)) gives both 1/r for
     /// the kernel and the artificial viscosity's 1 / ((r^2 + eta^2) rho_mean), and the viscosity
     /// is selected, not branched on: whether a pair approaches is a coin toss in a moving flow
     /// (whether beta is zero is the same for every pair, and costs no misprediction).
     #[inline(always)]
-    fn pair_sums<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool, E: Entry>(
+    fn pair_sums<
+        const PERIODIC: bool,
+        const EXTRAS: bool,
+        const SURFACE: bool,
+        const LINEAR: bool,
+        E: Entry,
+    >(
         &self,
         k: usize,
         list: List<'_, E>,
     ) {
         let model = self.model;
+        debug_assert!(!LINEAR || model.beta == 0.0, "a linear viscosity with beta");
         // m F(r) per pair: the mass is in the kernel.
         let kernel = self.kernel.scaled(model.mass);
         let records = self.records;
@@ -236,25 +272,33 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             [0.0; 4]
         };
         let (mut weighted, mut weights) = (f64x4::ZERO, f64x4::ZERO);
-        for j in list.chunks() {
+        // The neighbours' records and sums are addressed from the list's base, each by one
+        // byte offset (`lanes::block_bytes`).
+        let base = list.base();
+        for offsets in list.offset_chunks() {
+            let bytes = offsets.map(lanes::block_bytes);
             // SAFETY: every listed slot is below the particle count and in this slab or the
             // next (checked when the lists are built), whose records are made and which no
             // thread writes meanwhile.
-            let other = unsafe { records.gather(j) };
-            let mut r_ij = [f64x4::ZERO; D];
-            let mut v_ij = [f64x4::ZERO; D];
+            let other = unsafe { records.gather_at(base, bytes) };
+            // r_ji = -r_ij and v_ji = -v_ij, each exactly (rounding to nearest is symmetric, and
+            // so is the periodic fold): the neighbour's lanes minus the particle's splat, which
+            // the subtraction reads from memory, where x_i - x_j took a load of its own. Their
+            // products are those of r_ij and v_ij, bit for bit.
+            let mut r_ji = [f64x4::ZERO; D];
+            let mut v_ji = [f64x4::ZERO; D];
             for k in 0..D {
-                r_ij[k] = splat(me.position[k]) - other.position[k];
+                r_ji[k] = other.position[k] - splat(me.position[k]);
                 if PERIODIC && period[k].0 > 0.0 {
-                    r_ij[k] -= splat(period[k].0) * (r_ij[k] * splat(period[k].1)).round();
+                    r_ji[k] -= splat(period[k].0) * (r_ji[k] * splat(period[k].1)).round();
                 }
-                v_ij[k] = splat(me.velocity[k]) - other.velocity[k];
+                v_ji[k] = other.velocity[k] - splat(me.velocity[k]);
             }
-            let mut r2 = r_ij[0] * r_ij[0];
-            let mut v_dot_r = v_ij[0] * r_ij[0];
+            let mut r2 = r_ji[0] * r_ji[0];
+            let mut v_dot_r = v_ji[0] * r_ji[0];
             for k in 1..D {
-                r2 = r_ij[k].mul_add(r_ij[k], r2);
-                v_dot_r = v_ij[k].mul_add(r_ij[k], v_dot_r);
+                r2 = r_ji[k].mul_add(r_ji[k], r2);
+                v_dot_r = v_ji[k].mul_add(r_ji[k], v_dot_r);
             }
             let r2 = r2.fast_max(splat(smallest_r2));
             let r = r2.sqrt();
@@ -268,7 +312,7 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             // (beta mu - alpha c_mean) mu / rho_mean, with mu_over_rho = mu / rho_mean.
             let mu_over_rho = splat(2.0 * h) * v_dot_r * (shared * r);
             let c_sum = c_i + other.sound_speed;
-            let viscosity = if beta == 0.0 {
+            let viscosity = if LINEAR || beta == 0.0 {
                 splat(-0.5 * alpha) * c_sum * mu_over_rho
             } else {
                 (splat(0.5 * beta) * rho_sum).mul_add(mu_over_rho, splat(-0.5 * alpha) * c_sum)
@@ -276,13 +320,14 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             };
             let approaching = v_dot_r.simd_lt(f64x4::ZERO);
             let momentum = p_i + other.pressure_term + (viscosity & approaching);
-            let push = momentum * f;
+            // -(momentum F), exactly: times r_ji, it gives r_ij momentum F bit for bit.
+            let pull = -(momentum * f);
             let continuity = v_dot_r * f;
             // What the pair adds to i is subtracted from j (momentum), or added to it
             // (continuity).
             let mut a_j = [f64x4::ZERO; D];
             for k in 0..D {
-                a_j[k] = r_ij[k] * push;
+                a_j[k] = r_ji[k] * pull;
                 sum_a[k] -= a_j[k];
             }
             let mut drho_j = continuity;
@@ -291,9 +336,10 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
                 let laminar = splat(nu) * (inverse_rho_i + other.inverse_density) * (r2 * f)
                     / (r2 + splat(laminar_eps));
                 for k in 0..D {
-                    let term = v_ij[k] * laminar;
-                    sum_a[k] += term;
-                    a_j[k] -= term;
+                    // v_ji laminar, the negated term: subtracted from i, added to j.
+                    let term = v_ji[k] * laminar;
+                    sum_a[k] -= term;
+                    a_j[k] += term;
                 }
                 // m (rho_j - rho_i) F r^2 / (r^2 + eta^2), the last factor from the shared
                 // division.
@@ -309,9 +355,10 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             for lane in 0..LANES {
                 // SAFETY: slot j[lane] is in this slab or the next (`NeighbourLists`), which no
                 // other thread of this colour touches.
-                unsafe { self.sums.add(j[lane], by_lane[lane]) };
+                unsafe { self.sums.add_at(base, bytes[lane], by_lane[lane]) };
             }
             if let (true, Some(smoothing)) = (SURFACE, smoothing) {
+                let j = offsets.map(|o| base + o);
                 let theirs = gather_rows(curvature, j);
                 let w = unless_self(kernel.values(r), k, j);
                 let to_i = w * other.inverse_density * theirs[1];
