@@ -4,8 +4,9 @@
 The 2D form is `jetsph validate`'s wetting check (src/validation/wetting.rs): a box of water on
 the wall y = 0, no gravity, sigma = 0.0728 N/m, nu = 2e-3 m^2/s (the drop creeps to its cap),
 alpha = 0.1, c0 = 2 m/s, wall strength 2 m^2/s^2, symplectic. The 3D form is the same box with
-a third axis as deep as it is wide: the check that issue 13's wetting model does not yet pass in
-3D (docs/paper-reproduction.md, "Wetting in 3D is not validated").
+a third axis as deep as it is wide: the case of the suite's 3D checks (`contact-angle-3d-60`,
+`-90`, `-120`) but for its gauges and frames. The suite reads extent gauges; this script reads
+the frames (the centroid, every particle).
 
 The box is 2 * half-width spacings wide (dx = 1 mm) and tan(theta / 2) of its half-width tall
 (at least half of it), as the 2D check's.

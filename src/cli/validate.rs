@@ -14,7 +14,7 @@ use crate::validation::{self, report, Resolution, SuiteOptions, BENCHMARKS};
 pub struct ValidateArgs {
     /// Finer resolutions (tens of minutes): Couette 80 particles across, drop dx 1/50.5 m, dam
     /// L/40, jet 20 across, tank dx 0.01 m; capillary drops 20 spacings in radius (the sphere
-    /// 10), wall drops 40 across.
+    /// 10), wall drops 40 across (in 3D 24 by 24).
     #[arg(long, conflicts_with = "coarse")]
     pub full: bool,
     /// The coarse resolutions CI runs (under a minute).
@@ -28,7 +28,8 @@ pub struct ValidateArgs {
     pub threads: Option<usize>,
     /// Run only this benchmark (repeatable, or comma-separated): couette, elliptical-drop,
     /// dam-break, free-jet, still-tank, laplace-disc, laplace-sphere, oscillating-drop,
-    /// square-drop, contact-angle-60, contact-angle-90, contact-angle-120.
+    /// square-drop, contact-angle-60, contact-angle-90, contact-angle-120, contact-angle-3d-60,
+    /// contact-angle-3d-90, contact-angle-3d-120.
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
 }

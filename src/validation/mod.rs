@@ -11,7 +11,8 @@
 //! | `laplace-disc`, `laplace-sphere` | Laplace's sigma / R and 2 sigma / R | a `pressure` gauge, `max_speed` |
 //! | `oscillating-drop` | Lamb (1932)'s mode-2 period of a liquid cylinder | two `extent` gauges |
 //! | `square-drop` | a disc of the square's area | `extent` gauges, a `pressure` gauge |
-//! | `contact-angle-60`, `-90`, `-120` | Young's law: the asked static contact angle | `extent` gauges |
+//! | `contact-angle-60`, `-90`, `-120` | Young's law: the asked static contact angle; the drop stays in place | `extent` gauges |
+//! | `contact-angle-3d-60`, `-90`, `-120` | the same, for a 3D drop (a spherical cap) | `extent` gauges |
 //!
 //! Every benchmark is a JSON case built through [`jetsph_core::Case::from_value`], so each is
 //! also a case a user could run; [`Outcome::case`] keeps the one that ran. The resolutions are
@@ -64,7 +65,7 @@ impl Resolution {
 }
 
 /// The benchmarks, in the order the suite runs them.
-pub const BENCHMARKS: [&str; 12] = [
+pub const BENCHMARKS: [&str; 15] = [
     "couette",
     "elliptical-drop",
     "dam-break",
@@ -77,6 +78,9 @@ pub const BENCHMARKS: [&str; 12] = [
     "contact-angle-60",
     "contact-angle-90",
     "contact-angle-120",
+    "contact-angle-3d-60",
+    "contact-angle-3d-90",
+    "contact-angle-3d-120",
 ];
 
 /// One comparison: a measured number against its reference, and whether it is close enough.
@@ -308,9 +312,12 @@ pub fn run_benchmark(
         "laplace-sphere" => capillary::run_laplace(3, resolution, threads),
         "oscillating-drop" => capillary::run_oscillation(resolution, threads),
         "square-drop" => capillary::run_square(resolution, threads),
-        "contact-angle-60" => wetting::run(60.0, resolution, threads),
-        "contact-angle-90" => wetting::run(90.0, resolution, threads),
-        "contact-angle-120" => wetting::run(120.0, resolution, threads),
+        "contact-angle-60" => wetting::run(60.0, 2, resolution, threads),
+        "contact-angle-90" => wetting::run(90.0, 2, resolution, threads),
+        "contact-angle-120" => wetting::run(120.0, 2, resolution, threads),
+        "contact-angle-3d-60" => wetting::run(60.0, 3, resolution, threads),
+        "contact-angle-3d-90" => wetting::run(90.0, 3, resolution, threads),
+        "contact-angle-3d-120" => wetting::run(120.0, 3, resolution, threads),
         other => return Err(format!("no benchmark {other:?}")),
     };
     outcome.wall_seconds = start.elapsed().as_secs_f64();
