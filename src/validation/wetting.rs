@@ -73,24 +73,33 @@ fn wall_axes(dims: usize) -> Vec<Vec<f64>> {
     }
 }
 
+/// An `extent` gauge: the largest x . direction over the fluid in the region.
+fn extent(name: &str, direction: Vec<f64>, region: Value) -> Value {
+    json!({ "name": name, "type": "extent", "direction": direction, "region": region })
+}
+
 pub fn case(theta: f64, dims: usize, resolution: Resolution) -> Value {
     let (cells, end) = size(dims, resolution);
     let l = cells * DX;
     let height = l * (0.5 * theta.to_radians()).tan().max(0.5);
-    // Room around the drop: 6 half-widths in 2D, 4 in 3D (the cap spreads to at most 1.7 half
-    // widths, at 60 degrees), where the empty cells cost memory in three directions.
+    // Room around the drop, 6 half-widths each way in 2D and 4 in 3D (those of
+    // scripts/drop-on-wall.py's runs, which chose the 3D sizes): the widest cap, at 60 degrees,
+    // reaches 1.2 (2D) and 1.3 (3D) half-widths along the wall.
     let far = l * if dims == 2 { 6.0 } else { 4.0 };
-    let region = |top: f64| json!({ "min": vector(dims, -far, -l, -far), "max": vector(dims, far, top, far) });
-    let mut gauges = vec![json!({ "name": "top", "type": "extent",
-        "direction": vector(dims, 0.0, 1.0, 0.0), "region": region(far) })];
+    let region = |top: f64| {
+        let (min, max) = (vector(dims, -far, -l, -far), vector(dims, far, top, far));
+        json!({ "min": min, "max": max })
+    };
+    let mut gauges = vec![extent("top", vector(dims, 0.0, 1.0, 0.0), region(far))];
     // The first row's reach both ways along each axis of the wall.
     for (axis, name) in wall_axes(dims).iter().zip(["x", "z"]) {
         for (sign, side) in [(1.0, "plus"), (-1.0, "minus")] {
             let direction: Vec<f64> = axis.iter().map(|a| sign * a).collect();
-            gauges.push(
-                json!({ "name": format!("base_{side}_{name}"), "type": "extent",
-                "direction": direction, "region": region(DX) }),
-            );
+            gauges.push(extent(
+                &format!("base_{side}_{name}"),
+                direction,
+                region(DX),
+            ));
         }
     }
     json!({
