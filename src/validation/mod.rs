@@ -37,7 +37,8 @@ use serde_json::Value;
 /// How finely the suite resolves its cases. Each benchmark states what it means for it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Resolution {
-    /// For CI: every check still meaningful, the whole suite within a minute on two cores.
+    /// For CI: every check still meaningful, the whole suite within a minute and a half on two
+    /// cores (the 3D drops on a wall take two thirds of it).
     Coarse,
     /// `jetsph validate`: a few minutes on two cores.
     Default,
