@@ -187,12 +187,15 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         s: usize,
     ) {
         match lists.slab_lists(s) {
+            // A zip stops at the shorter side: the slab must hold a list for every slot.
             SlabLists::Near(slab) => {
+                debug_assert_eq!(slab.slots(), lists.slab(s));
                 for (k, list) in lists.slab(s).zip(slab.lists()) {
                     self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, list);
                 }
             }
             SlabLists::Far(slab) => {
+                debug_assert_eq!(slab.slots(), lists.slab(s));
                 for (k, list) in lists.slab(s).zip(slab.lists()) {
                     self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, list);
                 }

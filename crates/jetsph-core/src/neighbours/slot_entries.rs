@@ -98,6 +98,12 @@ pub struct Slab<'a, E: Entry> {
 }
 
 impl<'a, E: Entry> Slab<'a, E> {
+    /// The slots whose lists this slab holds.
+    #[inline(always)]
+    pub fn slots(&self) -> Range<usize> {
+        self.first..self.first + self.starts.len()
+    }
+
     /// Slot `k`'s list (a slot of this slab).
     #[inline(always)]
     pub fn list(&self, k: usize) -> List<'a, E> {
