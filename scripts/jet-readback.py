@@ -29,32 +29,13 @@ Usage (standard library only):
 
 import argparse
 import csv
+import functools
 import io
 import json
 import math
 import sys
-import urllib.request
 
-
-def fetch(url):
-    with urllib.request.urlopen(url) as response:
-        return response.read()
-
-
-def impingement_height(case):
-    wall_x = case["walls"][0]["point"][0]
-    inlet = case["inlets"][0]
-    c, d = inlet["center"], inlet["direction"]
-    norm = math.sqrt(sum(v * v for v in d))
-    ux, uy = inlet["speed"] * d[0] / norm, inlet["speed"] * d[1] / norm
-    gx, gy = case["gravity"][0], case["gravity"][1]
-    a, b, r = 0.5 * gx, ux, c[0] - wall_x
-    if abs(a) < 1e-15:
-        t = -r / b
-    else:
-        disc = b * b - 4.0 * a * r
-        t = min(x for x in ((-b + s * math.sqrt(disc)) / (2.0 * a) for s in (1.0, -1.0)) if x > 0)
-    return c[1] + uy * t + 0.5 * gy * t * t
+from jet_case import fetch, impingement
 
 
 def mean(values):
@@ -76,16 +57,12 @@ def main():
     if job["status"] != "succeeded":
         sys.exit(f"job {args.job} is {job['status']}, not succeeded")
     case, summary = job["case"], job.get("summary") or {}
-    wall = case["walls"][0]
-    if wall.get("type", "plane") != "plane" or abs(abs(wall["normal"][0]) - 1.0) > 1e-12:
-        sys.exit("the first wall must be a plane x = const")
-    dims, dx = case["dimensions"], case["particle_spacing"]
+    wall_x, side, y_imp, dx = impingement(case)
+    dims = case["dimensions"]
     mass = case["fluid"]["density"] * dx**dims
     boundary = case["boundary"]
     strength, p1, p2 = boundary["strength"], boundary.get("p1", 5), boundary.get("p2", 3)
     r0 = boundary.get("r0") or dx
-    wall_x, side = wall["point"][0], (1.0 if wall["normal"][0] > 0 else -1.0)
-    y_imp = impingement_height(case)
     end = case["time"]["end"]
 
     print(f"job {args.job}: {case['name']}, {dims}D, dx {dx * 1e3:g} mm, wall x = {wall_x} m, "
@@ -111,6 +88,7 @@ def main():
 
     frames = {round(f["time"], 6): f["index"] for f in json.loads(fetch(base + "/frames"))["frames"]}
 
+    @functools.cache
     def frame(t):
         index = frames.get(round(t, 6))
         if index is None:

@@ -28,8 +28,8 @@ pub const ANGLES: [f64; 3] = [60.0, 90.0, 120.0];
 pub const TOLERANCE_DEG: f64 = 5.0;
 /// The largest travel of the base's centre along the wall that passes, in spacings: half a
 /// spacing, the extent gauges' own resolution (an extent is a particle's centre, which stands
-/// for a cell dx wide). A drop that slides, as 3D drops did before the contact-line mend of stop
-/// 27 (9.7 to 14 mm, 10 to 14 dx, in 3 s at 16 dx across), fails it by far.
+/// for a cell dx wide). A drop that slides, as 3D drops did before stop 27's mend of the surface
+/// force in the bulk (9.7 to 14 mm, 10 to 14 dx, in 3 s at 16 dx across), fails it by far.
 pub const TRAVEL_TOLERANCE_DX: f64 = 0.5;
 /// The viscosity, m^2/s: the drop creeps to its cap (Ohnesorge number about 2) rather than
 /// ringing about it.

@@ -149,19 +149,9 @@ pub struct Lanes<const D: usize> {
 /// Every slot in `j` must hold a record: `blocks::<D>() * (j + 1) <= records.len()`.
 #[inline(always)]
 pub unsafe fn gather<const D: usize>(records: &[f64x4], j: [usize; 4]) -> Lanes<D> {
-    debug_assert!(j.iter().all(|&j| blocks::<D>() * (j + 1) <= records.len()));
-    // SAFETY: the caller's promise.
-    unsafe { gather_from(records.as_ptr(), j) }
-}
-
-/// `gather` from the records at `records`, for a pass whose threads share them through a
-/// pointer (some fill their own slots' records while others read theirs).
-///
-/// # Safety
-/// Every slot in `j` holds a record there, which no thread writes meanwhile.
-#[inline(always)]
-pub unsafe fn gather_from<const D: usize>(records: *const f64x4, j: [usize; 4]) -> Lanes<D> {
     let b = blocks::<D>();
+    debug_assert!(j.iter().all(|&j| b * (j + 1) <= records.len()));
+    let records = records.as_ptr();
     // SAFETY: the caller's promise.
     let block = |k: usize| unsafe {
         [
@@ -193,11 +183,12 @@ pub fn block_bytes(offset: usize) -> usize {
     bytes
 }
 
-/// `gather_from` for the slots whose sum blocks lie `bytes` (`block_bytes`) past those of the
+/// `gather` for the slots whose sum blocks lie `bytes` (`block_bytes`) past those of the
 /// slot whose record is at `records`.
 ///
 /// # Safety
-/// As `gather_from`, for each of those slots.
+/// As `gather`, for each of those slots (the records at `records` shared through a pointer:
+/// no thread writes them meanwhile).
 #[inline(always)]
 pub unsafe fn gather_at<const D: usize>(records: *const f64x4, bytes: [usize; 4]) -> Lanes<D> {
     let b = blocks::<D>();

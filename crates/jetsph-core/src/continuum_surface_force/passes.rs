@@ -89,20 +89,19 @@ impl Capillary {
             |slots| unsafe { colour.clear(slots) },
             |s| {
                 // One instance per storage form of the lists and per periodicity.
-                let slots = lists.slab(s);
                 match (lists.slab_lists(s), periodic) {
-                    (SlabLists::Near(slab), true) => {
-                        slots.for_each(|k| pass.colour::<true, _>(colour, k, slab.list(k)))
-                    }
-                    (SlabLists::Near(slab), false) => {
-                        slots.for_each(|k| pass.colour::<false, _>(colour, k, slab.list(k)))
-                    }
-                    (SlabLists::Far(slab), true) => {
-                        slots.for_each(|k| pass.colour::<true, _>(colour, k, slab.list(k)))
-                    }
-                    (SlabLists::Far(slab), false) => {
-                        slots.for_each(|k| pass.colour::<false, _>(colour, k, slab.list(k)))
-                    }
+                    (SlabLists::Near(slab), true) => slab
+                        .lists()
+                        .for_each(|list| pass.colour::<true, _>(colour, list)),
+                    (SlabLists::Near(slab), false) => slab
+                        .lists()
+                        .for_each(|list| pass.colour::<false, _>(colour, list)),
+                    (SlabLists::Far(slab), true) => slab
+                        .lists()
+                        .for_each(|list| pass.colour::<true, _>(colour, list)),
+                    (SlabLists::Far(slab), false) => slab
+                        .lists()
+                        .for_each(|list| pass.colour::<false, _>(colour, list)),
                 }
             },
             |slots| pass.normals(tension, colour, normals, unwetted, slots),
@@ -172,21 +171,20 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
             wraps,
             |slots| unsafe { curvature.clear(slots) },
             |s| {
-                let slots = lists.slab(s);
                 let (n, c) = (normals, curvature);
                 match (lists.slab_lists(s), periodic) {
-                    (SlabLists::Near(slab), true) => {
-                        slots.for_each(|k| self.curvature::<true, _>(n, c, k, slab.list(k)))
-                    }
-                    (SlabLists::Near(slab), false) => {
-                        slots.for_each(|k| self.curvature::<false, _>(n, c, k, slab.list(k)))
-                    }
-                    (SlabLists::Far(slab), true) => {
-                        slots.for_each(|k| self.curvature::<true, _>(n, c, k, slab.list(k)))
-                    }
-                    (SlabLists::Far(slab), false) => {
-                        slots.for_each(|k| self.curvature::<false, _>(n, c, k, slab.list(k)))
-                    }
+                    (SlabLists::Near(slab), true) => slab
+                        .lists()
+                        .for_each(|list| self.curvature::<true, _>(n, c, list)),
+                    (SlabLists::Near(slab), false) => slab
+                        .lists()
+                        .for_each(|list| self.curvature::<false, _>(n, c, list)),
+                    (SlabLists::Far(slab), true) => slab
+                        .lists()
+                        .for_each(|list| self.curvature::<true, _>(n, c, list)),
+                    (SlabLists::Far(slab), false) => slab
+                        .lists()
+                        .for_each(|list| self.curvature::<false, _>(n, c, list)),
                 }
             },
             |slots| {
@@ -325,12 +323,8 @@ struct Pass<'a, const D: usize, K: Kernel> {
 impl<const D: usize, K: Kernel> Pass<'_, D, K> {
     /// Slot k's colour and colour gradient terms with each slot it lists.
     #[inline(never)]
-    fn colour<const PERIODIC: bool, E: Entry>(
-        &self,
-        sums: SharedSums,
-        k: usize,
-        list: List<'_, E>,
-    ) {
+    fn colour<const PERIODIC: bool, E: Entry>(&self, sums: SharedSums, list: List<'_, E>) {
+        let k = list.owner();
         let records = self.geometry.records;
         let blocks = lanes::blocks::<D>();
         let me = lanes::unpack::<D>(&records[blocks * k..]);
@@ -462,9 +456,9 @@ impl<const D: usize, K: Kernel> Pass<'_, D, K> {
         &self,
         normals: &[f64x4],
         sums: SharedSums,
-        k: usize,
         list: List<'_, E>,
     ) {
+        let k = list.owner();
         let mine = normals[k].to_array();
         if mine[3] == 0.0 {
             // Every term of this list is weighted by this particle's reliability.

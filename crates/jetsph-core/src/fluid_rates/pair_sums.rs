@@ -187,17 +187,14 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         s: usize,
     ) {
         match lists.slab_lists(s) {
-            // A zip stops at the shorter side: the slab must hold a list for every slot.
             SlabLists::Near(slab) => {
-                debug_assert_eq!(slab.slots(), lists.slab(s));
-                for (k, list) in lists.slab(s).zip(slab.lists()) {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, list);
+                for list in slab.lists() {
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(list);
                 }
             }
             SlabLists::Far(slab) => {
-                debug_assert_eq!(slab.slots(), lists.slab(s));
-                for (k, list) in lists.slab(s).zip(slab.lists()) {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(k, list);
+                for list in slab.lists() {
+                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(list);
                 }
             }
         }
@@ -225,9 +222,9 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         E: Entry,
     >(
         &self,
-        k: usize,
         list: List<'_, E>,
     ) {
+        let k = list.owner();
         let model = self.model;
         debug_assert!(!LINEAR || model.beta == 0.0, "a linear viscosity with beta");
         // m F(r) per pair: the mass is in the kernel.

@@ -98,12 +98,6 @@ pub struct Slab<'a, E: Entry> {
 }
 
 impl<'a, E: Entry> Slab<'a, E> {
-    /// The slots whose lists this slab holds.
-    #[inline(always)]
-    pub fn slots(&self) -> Range<usize> {
-        self.first..self.first + self.starts.len()
-    }
-
     /// Slot `k`'s list (a slot of this slab).
     #[inline(always)]
     pub fn list(&self, k: usize) -> List<'a, E> {
@@ -121,9 +115,9 @@ impl<'a, E: Entry> Slab<'a, E> {
 }
 
 impl<'a, E: Entry> Slab<'a, E> {
-    /// Every slot's list, in slot order: one walk over the starts, each list's end the next
-    /// one's start, where `list` looks each slot up with its checks (a fifth of a pair loop's
-    /// instructions in a jet, whose lists are short).
+    /// Every slot's list, in slot order (each knows its slot: `List::owner`): one walk over the
+    /// starts, each list's end the next one's start, where `list` looks each slot up with its
+    /// checks (a fifth of a pair loop's instructions in a jet, whose lists are short).
     #[inline(always)]
     pub fn lists(self) -> impl Iterator<Item = List<'a, E>> + 'a {
         let entries = self.entries;
@@ -153,6 +147,12 @@ pub struct List<'a, E: Entry> {
 }
 
 impl<'a, E: Entry> List<'a, E> {
+    /// The slot whose list this is.
+    #[inline(always)]
+    pub fn owner(&self) -> usize {
+        self.owner
+    }
+
     /// The listed slots, `LANES` at a time.
     #[inline(always)]
     pub fn chunks(self) -> impl Iterator<Item = [usize; LANES]> + 'a {
