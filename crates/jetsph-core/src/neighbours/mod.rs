@@ -256,14 +256,15 @@ impl<const D: usize> CellGrid<D> {
         starts.copy_within(..starts.len() - 1, 1);
         starts[0] = 0;
         // The cells are no longer needed: the buffer becomes the inverse permutation, unless
-        // the particles were in cell order already.
+        // the particles were in cell order already (it is then freed, not kept empty: see
+        // `adopt_cell_order`).
         if self
             .sorted
             .iter()
             .enumerate()
             .all(|(k, &i)| k == i as usize)
         {
-            cell_of.clear();
+            cell_of = Vec::new();
         } else {
             for (k, &i) in self.sorted.iter().enumerate() {
                 cell_of[i as usize] = k as u32;
@@ -278,7 +279,9 @@ impl<const D: usize> CellGrid<D> {
         for (k, slot) in self.sorted.iter_mut().enumerate() {
             *slot = k as u32;
         }
-        self.slot_of.clear();
+        // Freed, not kept empty: its pages (4 bytes a particle) would stay resident until the
+        // next rebuild, which takes a fresh buffer at little cost (one mapping, touched once).
+        self.slot_of = Vec::new();
     }
 
     /// Takes `slots()` out of the grid (which must then be rebuilt before it is used again).

@@ -88,54 +88,55 @@ impl Default for SlabEntries {
     }
 }
 
-/// A slab's lists in one form, borrowed: slot `first + i`'s list is
-/// `entries[starts[i]..starts[i + 1]]` (the last one's runs to the end).
+/// A list length, in chunks of `LANES` entries, that stands for "look it up in the slab's
+/// long lengths": a slot's length takes one byte, where its list's start took four.
+pub const LONG: u8 = u8::MAX;
+
+/// The length to store for a list of `chunks` chunks, and whether it is long (`LONG`: its
+/// length then goes to the slab's long lengths, in slot order).
+#[inline(always)]
+pub fn stored_length(chunks: usize) -> (u8, bool) {
+    if chunks < LONG as usize {
+        (chunks as u8, false)
+    } else {
+        (LONG, true)
+    }
+}
+
+/// A slab's lists in one form, borrowed: slot `first + i`'s list is the `length(i)` chunks of
+/// `LANES` entries after the lists of the slots before it, where `length(i)` is `lengths[i]`
+/// or, when that is `LONG`, the next of `long` (a list of 255 chunks or more, 1,020 entries:
+/// hundreds of times a dense flow's, never on the benchmarks, and still listed whole).
 #[derive(Clone, Copy)]
 pub struct Slab<'a, E: Entry> {
     pub(super) first: usize,
-    pub(super) starts: &'a [u32],
+    pub(super) lengths: &'a [u8],
+    pub(super) long: &'a [u32],
     pub(super) entries: &'a [E],
 }
 
 impl<'a, E: Entry> Slab<'a, E> {
-    /// Slot `k`'s list (a slot of this slab).
-    #[inline(always)]
-    pub fn list(&self, k: usize) -> List<'a, E> {
-        let i = k - self.first;
-        let begin = self.starts[i] as usize;
-        let end = self
-            .starts
-            .get(i + 1)
-            .map_or(self.entries.len(), |&e| e as usize);
-        List {
-            owner: k,
-            entries: &self.entries[begin..end],
-        }
-    }
-}
-
-impl<'a, E: Entry> Slab<'a, E> {
     /// Every slot's list, in slot order (each knows its slot: `List::owner`): one walk over the
-    /// starts, each list's end the next one's start, where `list` looks each slot up with its
-    /// checks (a fifth of a pair loop's instructions in a jet, whose lists are short).
+    /// lengths, each list beginning where the one before it ends.
     #[inline(always)]
     pub fn lists(self) -> impl Iterator<Item = List<'a, E>> + 'a {
         let entries = self.entries;
-        let ends = self
-            .starts
-            .get(1..)
-            .unwrap_or(&[])
-            .iter()
-            .map(|&end| end as usize)
-            .chain(std::iter::once(entries.len()));
-        self.starts
-            .iter()
-            .zip(ends)
-            .enumerate()
-            .map(move |(i, (&begin, end))| List {
+        let mut long = self.long.iter();
+        let mut begin = 0;
+        self.lengths.iter().enumerate().map(move |(i, &length)| {
+            let chunks = if length == LONG {
+                *long.next().expect("a long length for each LONG") as usize
+            } else {
+                length as usize
+            };
+            let end = begin + LANES * chunks;
+            let list = List {
                 owner: self.first + i,
-                entries: &entries[begin as usize..end],
-            })
+                entries: &entries[begin..end],
+            };
+            begin = end;
+            list
+        })
     }
 }
 
@@ -237,30 +238,52 @@ mod tests {
 
     #[test]
     fn a_slab_gives_each_slot_its_list_lane_by_lane() {
-        // Slot 5 lists 6 and 9 (padded with itself), slot 6 lists 7, 8 and 9, slot 7 nothing.
-        let lists = [vec![5, 6, 9, 5], vec![7, 8, 9, 6], vec![]];
+        // Slot 5 lists 6 and 9 (padded with itself), slot 6 lists 7, 8 and 9, slot 7 nothing,
+        // slot 8 a long list (LONG chunks and one more: its length is in the long lengths),
+        // slot 9 one chunk after it.
+        let long: Vec<usize> = (0..LANES * (LONG as usize + 1))
+            .map(|m| 9 + m % 7)
+            .collect();
+        let lists = [
+            vec![5, 6, 9, 5],
+            vec![7, 8, 9, 6],
+            vec![],
+            long,
+            vec![10, 11, 9, 9],
+        ];
         let first = 5;
-        let mut starts = Vec::new();
+        let mut lengths = Vec::new();
+        let mut long_lengths = Vec::new();
         let mut entries = Vec::new();
         for (i, list) in lists.iter().enumerate() {
-            starts.push(entries.len() as u32);
+            let (length, is_long) = stored_length(list.len() / LANES);
+            lengths.push(length);
+            if is_long {
+                long_lengths.push((list.len() / LANES) as u32);
+            }
             entries.extend(list.iter().map(|&m| u16::of(m, first + i)));
         }
+        assert_eq!(lengths, [1, 1, 0, LONG, 1]);
         let slab = Slab {
             first,
-            starts: &starts,
+            lengths: &lengths,
+            long: &long_lengths,
             entries: &entries,
         };
         let walked: Vec<Vec<usize>> = slab.lists().map(|l| l.slots().collect()).collect();
         assert_eq!(walked, lists, "the walk gives each slot's list");
-        for (i, list) in lists.iter().enumerate() {
+        for (i, (list, expected)) in slab.lists().zip(&lists).enumerate() {
             let k = first + i;
-            let chunks: Vec<[usize; LANES]> = slab.list(k).chunks().collect();
-            assert_eq!(chunks.concat(), *list, "slot {k}");
-            let base = slab.list(k).base();
-            let offsets: Vec<usize> = slab.list(k).offset_chunks().flatten().collect();
-            assert_eq!(offsets.iter().map(|o| base + o).collect::<Vec<_>>(), *list);
-            assert_eq!(slab.list(k).slots().collect::<Vec<_>>(), *list, "slot {k}");
+            assert_eq!(list.owner(), k);
+            assert_eq!(list.entry_count(), expected.len(), "slot {k}");
+            let chunks: Vec<[usize; LANES]> = list.chunks().collect();
+            assert_eq!(chunks.concat(), *expected, "slot {k}");
+            let base = list.base();
+            let offsets: Vec<usize> = list.offset_chunks().flatten().collect();
+            assert_eq!(
+                offsets.iter().map(|o| base + o).collect::<Vec<_>>(),
+                *expected
+            );
         }
     }
 }

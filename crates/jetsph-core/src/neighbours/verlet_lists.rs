@@ -4,7 +4,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
-use super::slot_entries::{Entry, Slab, SlabEntries};
+use super::slot_entries::{stored_length, Entry, Slab, SlabEntries};
 use super::CellGrid;
 use crate::vector::Vector;
 
@@ -42,8 +42,12 @@ pub struct NeighbourLists<const D: usize> {
     /// Per slab, its slots' lists one after another, each padded to whole lanes with the slot
     /// itself (a pair of a particle with itself adds exactly nothing: r_ij = 0, v_ij = 0).
     entries: Vec<SlabEntries>,
-    /// Per slot, where its list starts in its slab's entries.
-    start: Vec<u32>,
+    /// Per slot, its list's length in chunks of `LANES` entries, or `LONG` (see `Slab`): one
+    /// byte a particle, where each list's start took four. The pair loops walk a slab's lists
+    /// in slot order, so each list begins where the one before it ends.
+    lengths: Vec<u8>,
+    /// Per slab, the lengths of its lists of `LONG` chunks or more, in slot order.
+    long: Vec<Vec<u32>>,
     /// Positions when the lists were built, by slot.
     reference: Vec<Vector<D>>,
     builds: u64,
@@ -59,7 +63,8 @@ impl<const D: usize> NeighbourLists<D> {
             // exists (a nozzle that opens later), and each slab has its entries.
             slab_start: vec![0, 0],
             entries: vec![SlabEntries::default()],
-            start: Vec::new(),
+            lengths: Vec::new(),
+            long: vec![Vec::new()],
             reference: Vec::new(),
             builds: 0,
         }
@@ -122,16 +127,19 @@ impl<const D: usize> NeighbourLists<D> {
     #[inline(always)]
     pub fn slab_lists(&self, s: usize) -> SlabLists<'_> {
         let slots = self.slab(s);
-        let starts = &self.start[slots.clone()];
+        let lengths = &self.lengths[slots.clone()];
+        let long = &self.long[s];
         match &self.entries[s] {
             SlabEntries::Near(entries) => SlabLists::Near(Slab {
                 first: slots.start,
-                starts,
+                lengths,
+                long,
                 entries,
             }),
             SlabEntries::Far(entries) => SlabLists::Far(Slab {
                 first: slots.start,
-                starts,
+                lengths,
+                long,
                 entries,
             }),
         }
@@ -260,11 +268,12 @@ impl<const D: usize> NeighbourLists<D> {
         }
         let count = self.slabs();
         self.entries.resize_with(count, SlabEntries::default);
-        self.start.resize(n, 0);
+        self.long.resize_with(count, Vec::new);
+        self.lengths.resize(n, 0);
 
         let radius = self.radius;
         let position_of = &position_of;
-        let starts = split_at_bounds(&mut self.start, &self.slab_start);
+        let lengths = split_at_bounds(&mut self.lengths, &self.slab_start);
         // Each slab is searched into its own storage, kept from build to build (no allocation
         // once the run has reached its size, and no second copy of any list). A narrow slab
         // where some slot it would list does not fit is searched again, wide, and stays wide:
@@ -273,14 +282,16 @@ impl<const D: usize> NeighbourLists<D> {
         // the same slots in the same order, so the sums do not depend on it.
         self.entries
             .par_iter_mut()
-            .zip(starts)
+            .zip(self.long.par_iter_mut())
+            .zip(lengths)
             .zip(self.slab_start.par_windows(2))
             .with_min_len(1)
-            .for_each(|((entries, starts), bounds)| {
+            .for_each(|(((entries, long), lengths), bounds)| {
                 let slots = bounds[0]..bounds[1];
                 let mut far = match std::mem::take(entries) {
                     SlabEntries::Near(mut near) => {
-                        if build_slab(grid, radius, position_of, &mut near, starts, slots.clone()) {
+                        let (list, slots) = (&mut near, slots.clone());
+                        if build_slab(grid, radius, position_of, list, lengths, long, slots) {
                             *entries = SlabEntries::Near(near);
                             return;
                         }
@@ -288,7 +299,7 @@ impl<const D: usize> NeighbourLists<D> {
                     }
                     SlabEntries::Far(far) => far,
                 };
-                let fits = build_slab(grid, radius, position_of, &mut far, starts, slots);
+                let fits = build_slab(grid, radius, position_of, &mut far, lengths, long, slots);
                 assert!(fits, "a slot beyond 32 bits");
                 *entries = SlabEntries::Far(far);
             });
@@ -317,18 +328,18 @@ impl<const D: usize> NeighbourLists<D> {
                 0
             };
             let outside = |j: usize| !(j < n && ((lo..hi).contains(&j) || j < wrapped));
-            fn any_outside<E: Entry>(
-                slab: Slab<'_, E>,
-                slots: std::ops::Range<usize>,
-                outside: impl Fn(usize) -> bool,
-            ) -> bool {
-                slots
-                    .into_iter()
-                    .any(|k| slab.list(k).slots().any(&outside))
+            // The walk also checks the lengths: they cover the slab's entries exactly.
+            fn any_outside<E: Entry>(slab: Slab<'_, E>, outside: impl Fn(usize) -> bool) -> bool {
+                let mut listed = 0;
+                let bad = slab.lists().any(|list| {
+                    listed += list.entry_count();
+                    list.slots().any(&outside)
+                });
+                bad || listed != slab.entries.len()
             }
             match self.slab_lists(s) {
-                SlabLists::Near(slab) => any_outside(slab, self.slab(s), outside),
-                SlabLists::Far(slab) => any_outside(slab, self.slab(s), outside),
+                SlabLists::Near(slab) => any_outside(slab, outside),
+                SlabLists::Far(slab) => any_outside(slab, outside),
             }
         });
         assert!(
@@ -338,8 +349,9 @@ impl<const D: usize> NeighbourLists<D> {
     }
 }
 
-/// The lists of the slots `slots` of one slab into `list`, each slot's start into `starts`;
-/// false, with the lists unfinished, as soon as a candidate cannot be an entry of type `E`.
+/// The lists of the slots `slots` of one slab into `list`, each slot's length into `lengths`
+/// and those of `LONG` chunks or more into `long` (see `Slab`); false, with the lists
+/// unfinished, as soon as a candidate cannot be an entry of type `E`.
 // Never inlined: the search shows in a profile under its own name.
 #[inline(never)]
 fn build_slab<const D: usize, E: Entry>(
@@ -347,13 +359,15 @@ fn build_slab<const D: usize, E: Entry>(
     radius: f64,
     position_of: &(impl Fn(usize) -> Vector<D> + Sync),
     list: &mut Vec<E>,
-    starts: &mut [u32],
+    lengths: &mut [u8],
+    long: &mut Vec<u32>,
     slots: std::ops::Range<usize>,
 ) -> bool {
     let radius_squared = radius * radius;
     list.clear();
-    for (start, k) in starts.iter_mut().zip(slots) {
-        *start = list.len() as u32;
+    long.clear();
+    for (length, k) in lengths.iter_mut().zip(slots) {
+        let start = list.len();
         let x_k = position_of(k);
         for (candidates, shift) in grid.forward_stencil(x_k, radius, k) {
             if !E::holds(k, &candidates) {
@@ -379,8 +393,13 @@ fn build_slab<const D: usize, E: Entry>(
             // SAFETY: the first `found` spare entries were written just above.
             unsafe { list.set_len(list.len() + found) };
         }
-        let padded = *start as usize + (list.len() - *start as usize).next_multiple_of(LANES);
-        list.resize(padded, E::of(k, k));
+        let chunks = (list.len() - start).div_ceil(LANES);
+        list.resize(start + LANES * chunks, E::of(k, k));
+        let is_long;
+        (*length, is_long) = stored_length(chunks);
+        if is_long {
+            long.push(chunks as u32);
+        }
     }
     true
 }
@@ -479,8 +498,10 @@ mod tests {
     /// the slabs are stored wide.
     fn listed<const D: usize>(lists: &NeighbourLists<D>, count: usize) -> (Vec<Vec<usize>>, usize) {
         fn add<E: Entry>(slab: Slab<'_, E>, slots: std::ops::Range<usize>, out: &mut [Vec<usize>]) {
-            for k in slots {
-                let list = slab.list(k);
+            let walked: Vec<_> = slab.lists().collect();
+            assert_eq!(walked.len(), slots.len(), "a list for each slot");
+            for (list, k) in walked.into_iter().zip(slots) {
+                assert_eq!(list.owner(), k);
                 assert_eq!(
                     list.entry_count() % LANES,
                     0,
@@ -544,6 +565,41 @@ mod tests {
         // Across a periodic side a slot lists slots behind it, which only the wide form holds.
         assert!(lists_hold_each_pair_once::<2>([true, true]) > 0);
         assert!(lists_hold_each_pair_once::<3>([false, true, true]) > 0);
+    }
+
+    #[test]
+    fn lists_of_more_than_a_byte_of_chunks_hold_each_pair_once() {
+        // 2,600 particles in a corner a tenth of the radius across: each lists every one after
+        // it in its cell, so the first lists run to hundreds of chunks, past a byte's lengths.
+        let (support, skin) = (0.1, 0.01);
+        let radius = support + skin;
+        let count = 2600;
+        let positions: Vec<Vector<2>> = scattered::<2>(count, 12)
+            .into_iter()
+            .map(|x| x * (0.1 * radius) + Vector::splat(0.5))
+            .collect();
+        let mut grid =
+            CellGrid::new(Vector::zero(), Vector::splat(1.0), radius, [false; 2]).unwrap();
+        grid.rebuild(&positions);
+        let mut lists = NeighbourLists::<2>::new(support, skin);
+        let order = grid.cell_order().to_vec();
+        lists.build(&grid, |k| positions[order[k] as usize]);
+        assert!(
+            lists.long.iter().any(|long| !long.is_empty()),
+            "some list is long"
+        );
+        let (listed, _) = listed(&lists, count);
+        let mut times = vec![0u8; count * count];
+        for (k, slots) in listed.iter().enumerate() {
+            for &j in slots {
+                times[k.min(j) * count + k.max(j)] += 1;
+            }
+        }
+        for k in 0..count {
+            for j in k + 1..count {
+                assert_eq!(times[k * count + j], 1, "slots {k} and {j}");
+            }
+        }
     }
 
     #[test]
