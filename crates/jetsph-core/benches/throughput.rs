@@ -17,7 +17,8 @@
 //! `3d`, `dambreak`, `sliding`, `small`); a path to a case file runs that case instead; `end=` cuts every
 //! case to that simulated time, and any other `FIELD=VALUE` sets that field of the case's
 //! `time` (`integrator=symplectic`, `cfl=0.2`, `tolerance=1e-3`). Each case runs in a process of its own, so that its peak memory is
-//! its own. A case with gauges also prints their statistics from the last run. `out=DIR` writes
+//! its own (with the process's code and libraries, about 5.5 MB of it, which the bench prints
+//! beside it). A case with gauges also prints their statistics from the last run. `out=DIR` writes
 //! `summary.json`, `gauges.csv` and CSV frames to `DIR/<case file stem>` (each run over the one
 //! before; exact decimals, so that two builds' results compare bit for bit; the writing is then
 //! in the timings).
@@ -191,19 +192,27 @@ fn measure(path: &Path, options: &Options) {
             show(stats.mean)
         );
     }
-    if let Some(peak) = peak_resident_bytes() {
+    if let (Some(peak), Some(mapped)) = (status_bytes("VmHWM:"), status_bytes("RssFile:")) {
+        let particles = summary.particles_final.max(1) as f64;
         println!(
-            "{name}: peak resident memory {:.1} MiB, {:.0} bytes per particle (whole process)",
+            "{name}: peak resident memory {:.1} MiB, {:.0} bytes per particle (whole process); \
+             {:.1} MiB of the process's pages are the code and libraries it maps, about {:.0} \
+             bytes per particle besides them",
             peak as f64 / 1048576.0,
-            peak as f64 / summary.particles_final.max(1) as f64
+            peak as f64 / particles,
+            mapped as f64 / 1048576.0,
+            peak.saturating_sub(mapped) as f64 / particles,
         );
     }
 }
 
-/// VmHWM from /proc/self/status (Linux), bytes.
-fn peak_resident_bytes() -> Option<u64> {
+/// A size from /proc/self/status (Linux), bytes: `VmHWM:`, the peak resident memory, or
+/// `RssFile:`, the resident pages of mapped files (the program's code and its libraries,
+/// shared with every process that maps them; read at the end of the run, when it has mapped
+/// all it runs, their share of the peak is about that).
+fn status_bytes(field: &str) -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let line = status.lines().find(|l| l.starts_with(field))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib * 1024)
 }
