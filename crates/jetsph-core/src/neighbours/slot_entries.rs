@@ -105,8 +105,8 @@ pub fn stored_length(chunks: usize) -> (u8, bool) {
 
 /// A slab's lists in one form, borrowed: slot `first + i`'s list is the `length(i)` chunks of
 /// `LANES` entries after the lists of the slots before it, where `length(i)` is `lengths[i]`
-/// or, when that is `LONG`, the next of `long` (a list of 255 chunks or more, 1,020 entries:
-/// hundreds of times a dense flow's, never on the benchmarks, and still listed whole).
+/// or, when that is `LONG`, the next of `long` (a list of 255 chunks or more, 1,020 entries,
+/// where a dam break's lists hold tens: never on the benchmarks, and still listed whole).
 #[derive(Clone, Copy)]
 pub struct Slab<'a, E: Entry> {
     pub(super) first: usize,
