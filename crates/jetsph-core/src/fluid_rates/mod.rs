@@ -268,17 +268,31 @@ impl<const D: usize> RateEvaluator<D> {
         self.evaluate_with(state, None)
     }
 
-    /// `evaluate`, writing the rates out too, by particle.
+    /// `evaluate`, writing the rates out too, by particle: one block each, dv/dt then
+    /// drho/dt, as `lanes::sum_block` lays them out (`lanes::split_sums` reads one). One
+    /// 32-byte store a particle, and a reader that weighs rates (a Runge-Kutta stage) weighs
+    /// the acceleration and the density rate together in one four-lane product.
+    pub fn evaluate_into_blocks<S: StateSource<D>>(
+        &mut self,
+        state: &S,
+        rates: &mut Vec<f64x4>,
+    ) -> RateBounds {
+        rates.resize(state.len(), f64x4::ZERO);
+        self.evaluate_with(state, Some(rates))
+    }
+
+    /// `evaluate_into_blocks`, with the rates split into dv/dt and drho/dt (for callers
+    /// outside a scheme's loop: it goes through a block array of its own).
     pub fn evaluate_into<S: StateSource<D>>(
         &mut self,
         state: &S,
         acceleration: &mut Vec<Vector<D>>,
         density_rate: &mut Vec<f64>,
     ) -> RateBounds {
-        let n = state.len();
-        acceleration.resize(n, Vector::zero());
-        density_rate.resize(n, 0.0);
-        self.evaluate_with(state, Some((acceleration, density_rate)))
+        let mut rates = Vec::new();
+        let bounds = self.evaluate_into_blocks(state, &mut rates);
+        (*acceleration, *density_rate) = rates.into_iter().map(lanes::split_sums::<D>).unzip();
+        bounds
     }
 
     /// Evaluates the rates at the state `half_dt` on from the last evaluation's, which was at
@@ -370,7 +384,7 @@ impl<const D: usize> RateEvaluator<D> {
     fn evaluate_with<S: StateSource<D>>(
         &mut self,
         state: &S,
-        out: Option<(&mut [Vector<D>], &mut [f64])>,
+        out: Option<&mut [f64x4]>,
     ) -> RateBounds {
         let n = state.len();
         let current = self.lists.reference().len() == n && self.grid.cell_order().len() == n;
@@ -381,7 +395,7 @@ impl<const D: usize> RateEvaluator<D> {
             // state, and the rates found as below.
             self.records.resize(n * lanes::blocks::<D>(), f64x4::ZERO);
             let mut out = out;
-            let again = out.as_mut().map(|(a, d)| (&mut **a, &mut **d));
+            let again = out.as_deref_mut();
             if let Some(bounds) = self.rates(&|i| state.is_fluid(i), again, Some(state)) {
                 return bounds;
             }
@@ -420,7 +434,7 @@ impl<const D: usize> RateEvaluator<D> {
     fn found(
         &mut self,
         is_fluid: &(impl Fn(usize) -> bool + Sync),
-        out: Option<(&mut [Vector<D>], &mut [f64])>,
+        out: Option<&mut [f64x4]>,
     ) -> RateBounds {
         self.rates(is_fluid, out, None::<&StateView<'_, D>>)
             .expect("a pass that does not fill the records runs to its end")
@@ -432,7 +446,7 @@ impl<const D: usize> RateEvaluator<D> {
     fn rates<S: StateSource<D>>(
         &mut self,
         is_fluid: &(impl Fn(usize) -> bool + Sync),
-        out: Option<(&mut [Vector<D>], &mut [f64])>,
+        out: Option<&mut [f64x4]>,
         fill: Option<&S>,
     ) -> Option<RateBounds> {
         let n = self.records.len() / lanes::blocks::<D>();
@@ -454,7 +468,7 @@ impl<const D: usize> RateEvaluator<D> {
         &mut self,
         kernel: K,
         is_fluid: &(impl Fn(usize) -> bool + Sync),
-        out: Option<(&mut [Vector<D>], &mut [f64])>,
+        out: Option<&mut [f64x4]>,
         fill: Option<&S>,
     ) -> Option<RateBounds> {
         debug_assert!(fill.is_none() || self.fills_in_pair_pass());
@@ -517,7 +531,7 @@ impl<const D: usize> RateEvaluator<D> {
             records,
             sums,
             is_fluid,
-            out: out.map(|(a, d)| (SharedOut(a.as_mut_ptr()), SharedOut(d.as_mut_ptr()))),
+            out: out.map(|rates| SharedOut(rates.as_mut_ptr())),
             capillary: own_capillary,
         };
         let lists = &self.lists;

@@ -13,7 +13,7 @@ use crate::no_slip::NoSlipFluid;
 use crate::vector::Vector;
 
 /// A particle's own terms, once its pair sums are complete: gravity, the walls' forces, and
-/// the rates then written back to its sums (and out, by particle).
+/// the rates then written back to its sums (and out, by particle, in the same block).
 pub(super) struct OwnTerms<'a, const D: usize, K: Kernel, F> {
     pub(super) kernel: K,
     pub(super) model: &'a FluidModel<D>,
@@ -22,7 +22,8 @@ pub(super) struct OwnTerms<'a, const D: usize, K: Kernel, F> {
     pub(super) records: SharedRecords<D>,
     pub(super) sums: SharedSums,
     pub(super) is_fluid: &'a F,
-    pub(super) out: Option<(SharedOut<Vector<D>>, SharedOut<f64>)>,
+    /// The rates by particle, one block each as in the sums (`lanes::sum_block`).
+    pub(super) out: Option<SharedOut<f64x4>>,
     pub(super) capillary: Option<OwnCapillary<'a, D>>,
 }
 
@@ -137,14 +138,12 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
             } else {
                 (Vector::zero(), 0.0)
             };
+            let rates = lanes::sum_block(a, drho);
             // SAFETY: as above.
-            unsafe { self.sums.set(k, lanes::sum_block(a, drho)) };
-            if let Some((a_out, drho_out)) = self.out {
+            unsafe { self.sums.set(k, rates) };
+            if let Some(out) = self.out {
                 // SAFETY: `order` is a permutation, so each particle is written once.
-                unsafe {
-                    a_out.write(i, a);
-                    drho_out.write(i, drho);
-                }
+                unsafe { out.write(i, rates) };
             }
         }
         bounds

@@ -13,9 +13,11 @@
 //! stages' accelerations, so the tableau's weights on velocities become weights on those.
 
 use rayon::prelude::*;
+use wide::f64x4;
 
 use super::{shortest_step, stable_time_step, state_of, Divergence, StepOutcome};
 use crate::fluid_rates::{RateEvaluator, StateSource};
+use crate::lanes;
 use crate::particles::{Particles, Role};
 use crate::vector::Vector;
 
@@ -102,11 +104,12 @@ const B4_THROUGH: (f64, [f64; 6]) = through_velocities(&B4);
 const E_THROUGH: (f64, [f64; 6]) = through_velocities(&E);
 
 /// A stage's rates (the derivative of its velocity is its acceleration, that of its density
-/// its density rate; its velocity follows from the earlier stages' rates).
+/// its density rate; its velocity follows from the earlier stages' rates): by particle, one
+/// block each, dv/dt then drho/dt (`lanes::sum_block`), so that `combine` weighs both in one
+/// four-lane product and reads one array per stage.
 #[derive(Default)]
-struct Stage<const D: usize> {
-    acceleration: Vec<Vector<D>>,
-    density_rate: Vec<f64>,
+struct Stage {
+    rates: Vec<f64x4>,
 }
 
 pub struct Rkf45<const D: usize> {
@@ -114,18 +117,16 @@ pub struct Rkf45<const D: usize> {
     /// The step the error controller proposes next, s.
     proposal: Option<f64>,
     /// Stage 0's rates (at the step's start) and stages 1..5's.
-    stages: [Stage<D>; 6],
+    stages: [Stage; 6],
 }
 
 /// Checks that every stage's rates hold `n` particles, so that `combine` may read any particle
 /// below `n` without a check per read: a stage's state reads up to five stages' rates per
 /// particle in every evaluation's record fill, and a bounds check on each read showed in its
 /// profile.
-fn check_lengths<const D: usize>(stages: &[Stage<D>], n: usize) {
+fn check_lengths(stages: &[Stage], n: usize) {
     assert!(
-        stages
-            .iter()
-            .all(|s| s.acceleration.len() == n && s.density_rate.len() == n),
+        stages.iter().all(|s| s.rates.len() == n),
         "a stage's rates are not of the {n} particles"
     );
 }
@@ -139,32 +140,52 @@ fn check_lengths<const D: usize>(stages: &[Stage<D>], n: usize) {
 #[inline(always)]
 unsafe fn combine<const D: usize>(
     v: Vector<D>,
-    stages: &[Stage<D>],
+    stages: &[Stage],
     i: usize,
     weights: &[f64; 6],
     through: &(f64, [f64; 6]),
     count: usize,
     dt: f64,
 ) -> (Vector<D>, Vector<D>, f64) {
-    let mut dv = Vector::zero();
-    let mut dv_through = Vector::zero();
-    let mut drho = 0.0;
+    // Lane by lane the products and sums of a vector and a scalar, in the same order (a
+    // four-lane multiply and add round each lane as the scalar ones do; nothing is fused):
+    // `weighted` holds sum_k w_k [a_k, drho_k], `through_sum` sum_k u_k a_k in its first D
+    // lanes (its density lane is not read).
+    let mut weighted = f64x4::ZERO;
+    let mut through_sum = f64x4::ZERO;
     for (k, stage) in stages.iter().enumerate().take(count) {
         let (w, u) = (weights[k], through.1[k]);
         if w != 0.0 || u != 0.0 {
             // SAFETY: the caller's promise.
-            let (a, density_rate) = unsafe {
-                (
-                    *stage.acceleration.get_unchecked(i),
-                    *stage.density_rate.get_unchecked(i),
-                )
-            };
-            dv += a * w;
-            dv_through += a * u;
-            drho += density_rate * w;
+            let rates = unsafe { *stage.rates.get_unchecked(i) };
+            weighted += rates * f64x4::splat(w);
+            through_sum += rates * f64x4::splat(u);
         }
     }
+    let (dv, drho) = lanes::split_sums::<D>(weighted);
+    let (dv_through, _) = lanes::split_sums::<D>(through_sum);
     (v * through.0 + dv_through * dt, dv, drho)
+}
+
+/// The largest differences of the two solutions over the fluid: |dx|^2, |dv|^2 and |drho|
+/// (each over dt), the error estimate's parts.
+#[derive(Clone, Copy, Default)]
+struct Differences {
+    position: f64,
+    velocity: f64,
+    density: f64,
+}
+
+impl Differences {
+    /// Each the larger of the two; `f64::max` passes a NaN over, as the estimate did particle
+    /// by particle.
+    fn max(self, other: Self) -> Self {
+        Self {
+            position: self.position.max(other.position),
+            velocity: self.velocity.max(other.velocity),
+            density: self.density.max(other.density),
+        }
+    }
 }
 
 /// The state of stage `S`, made where the evaluation reads it. The stage is a constant, so that
@@ -172,14 +193,14 @@ unsafe fn combine<const D: usize>(
 /// no test of a zero weight per particle (the same products and sums, in the same order).
 struct StageState<'a, const D: usize, const S: usize> {
     particles: &'a Particles<D>,
-    stages: &'a [Stage<D>],
+    stages: &'a [Stage],
     dt: f64,
 }
 
 impl<'a, const D: usize, const S: usize> StageState<'a, D, S> {
     /// Checks once that the particles' arrays and the stages' rates are all of one length, so
     /// that a particle's state costs one bounds check, not one per array.
-    fn new(particles: &'a Particles<D>, stages: &'a [Stage<D>], dt: f64) -> Self {
+    fn new(particles: &'a Particles<D>, stages: &'a [Stage], dt: f64) -> Self {
         let n = particles.len();
         assert!(
             particles.velocity.len() == n
@@ -228,14 +249,13 @@ impl<const D: usize, const S: usize> StateSource<D> for StageState<'_, D, S> {
 fn evaluate_stage<const D: usize, const S: usize>(
     evaluator: &mut RateEvaluator<D>,
     particles: &Particles<D>,
-    stages: &[Stage<D>],
+    stages: &[Stage],
     dt: f64,
-    stage: &mut Stage<D>,
+    stage: &mut Stage,
 ) {
-    evaluator.evaluate_into(
+    evaluator.evaluate_into_blocks(
         &StageState::<D, S>::new(particles, stages, dt),
-        &mut stage.acceleration,
-        &mut stage.density_rate,
+        &mut stage.rates,
     );
 }
 
@@ -257,11 +277,7 @@ impl<const D: usize> Rkf45<D> {
     ) -> Result<StepOutcome, Divergence> {
         let n = particles.len();
         let (first, _) = self.stages.split_at_mut(1);
-        let bounds = evaluator.evaluate_into(
-            &state_of(particles),
-            &mut first[0].acceleration,
-            &mut first[0].density_rate,
-        );
+        let bounds = evaluator.evaluate_into_blocks(&state_of(particles), &mut first[0].rates);
         let mut evaluations = 1;
         let stable = stable_time_step(&bounds, &evaluator.model, cfl);
         let mut dt = self.proposal.unwrap_or(stable).min(stable).min(max_dt);
@@ -291,25 +307,33 @@ impl<const D: usize> Rkf45<D> {
             // costs more per particle than the estimate's arithmetic); `f64::max` is exact and
             // passes a NaN over wherever it falls, so the tasks' split changes nothing.
             const CHUNK: usize = 512;
-            let error = (0..n.div_ceil(CHUNK))
+            let largest = (0..n.div_ceil(CHUNK))
                 .into_par_iter()
                 .map(|chunk| {
-                    let mut error: f64 = 0.0;
+                    let mut largest = Differences::default();
                     for i in chunk * CHUNK..n.min((chunk + 1) * CHUNK) {
                         if p.role[i] == Role::Fluid {
                             // SAFETY: i < n, the stages' length (checked above).
                             let (dx, dv, drho) =
                                 unsafe { combine(p.velocity[i], stages, i, &E, &E_THROUGH, 6, dt) };
-                            error = error.max(
-                                (dx.norm() * dt / h)
-                                    .max(dv.norm() * dt / c0)
-                                    .max(drho.abs() * dt / rho0),
-                            );
+                            largest = largest.max(Differences {
+                                position: dx.norm_squared(),
+                                velocity: dv.norm_squared(),
+                                density: drho.abs(),
+                            });
                         }
                     }
-                    error
+                    largest
                 })
-                .reduce(|| 0.0, f64::max);
+                .reduce(Differences::default, Differences::max);
+            // The largest of |dx| dt / h over the particles is the root of the largest |dx|^2,
+            // times dt, over h, to the bit: a root, a product and a quotient by positive
+            // numbers are each correctly rounded, so monotonic, and a monotonic function of
+            // the largest is the largest of the function (so for |dv| and |drho|). Two roots
+            // and three divisions a step, not a particle.
+            let error = (largest.position.sqrt() * dt / h)
+                .max(largest.velocity.sqrt() * dt / c0)
+                .max(largest.density * dt / rho0);
             if error.is_finite() && error <= self.tolerance {
                 let confinement = evaluator.confinement();
                 let Particles {
