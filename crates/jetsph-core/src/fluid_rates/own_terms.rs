@@ -92,61 +92,99 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
     /// over its fluid, with the speed and acceleration squared (the roots, monotonic, come once
     /// at the end).
     pub(super) fn finish(&self, slots: std::ops::Range<usize>) -> RateBounds {
-        let model = self.model;
+        // One loop with the rates written out and one without, so that the loop over the
+        // slots does not test which.
+        match self.out {
+            // SAFETY: `order` is a permutation, so each particle is written once.
+            Some(out) => self.finish_into(slots, |i, rates| unsafe { out.write(i, rates) }),
+            None => self.finish_into(slots, |_, _| {}),
+        }
+    }
+
+    /// `finish`, handing each particle's rates to `write`.
+    #[inline(always)]
+    fn finish_into(
+        &self,
+        slots: std::ops::Range<usize>,
+        write: impl Fn(usize, f64x4),
+    ) -> RateBounds {
         let blocks = lanes::blocks::<D>();
         let order = self.grid.cell_order();
-        let wall_reach = model.wall_model.reach();
-        let viscous = model.kinematic_viscosity > 0.0;
-        let support = self.kernel.support_radius();
         let mut bounds = self.none();
-        let gravity = lanes::sum_block(model.gravity, 0.0);
+        let gravity = lanes::sum_block(self.model.gravity, 0.0);
         // The slab's records and order slices walked together: no bounds check per slot.
         // SAFETY: the slab's records are made, and no thread writes them meanwhile.
         let slab_records = unsafe { self.records.slots(slots.clone()) }.chunks_exact(blocks);
         for ((k, &i), record) in slots.clone().zip(&order[slots]).zip(slab_records) {
             let i = i as usize;
-            let (a, drho) = if (self.is_fluid)(i) {
+            let rates = if (self.is_fluid)(i) {
                 // SAFETY: the slot is in the calling task's slab.
                 let sum = unsafe { self.sums.get(k) } + gravity;
-                let (mut a, drho) = lanes::split_sums::<D>(sum);
                 let position = lanes::position::<D>(record);
-                if let Some(capillary) = &self.capillary {
-                    let inverse_density = lanes::unpack::<D>(record).inverse_density;
+                let near = self.screen.near(position);
+                let rates = if near || self.capillary.is_some() {
                     // SAFETY: as above.
-                    a += unsafe {
-                        capillary.acceleration(k, inverse_density, position, &model.faces)
-                    };
-                }
-                if self.screen.near(position) {
-                    let me = lanes::unpack::<D>(record);
-                    for face in &model.faces {
-                        let distance = face.distance(position);
-                        if distance < wall_reach {
-                            a += face.normal * model.wall_model.acceleration(distance);
-                        }
-                        if face.no_slip && viscous && distance < support {
-                            a += self.no_slip(face, distance, &me);
-                        }
-                    }
-                }
+                    unsafe { self.walls_and_surface(k, sum, record, position, near) }
+                } else {
+                    // Nothing to add, so the block is the rates: dv/dt and drho/dt, and zero
+                    // in any lane past them, as in the sums and in gravity's block (that
+                    // `lanes::sum_block` would make of them again).
+                    sum
+                };
+                let (a, _) = lanes::split_sums::<D>(rates);
                 bounds = bounds.max(RateBounds {
                     speed: lanes::velocity::<D>(record).norm_squared(),
                     sound_speed: lanes::sound_speed::<D>(record),
                     acceleration: a.norm_squared(),
                 });
-                (a, drho)
+                rates
             } else {
-                (Vector::zero(), 0.0)
+                f64x4::ZERO
             };
-            let rates = lanes::sum_block(a, drho);
             // SAFETY: as above.
             unsafe { self.sums.set(k, rates) };
-            if let Some(out) = self.out {
-                // SAFETY: `order` is a permutation, so each particle is written once.
-                unsafe { out.write(i, rates) };
-            }
+            write(i, rates);
         }
         bounds
+    }
+
+    /// The rates of the fluid in slot k, whose pair sums plus gravity are `sum`, with the
+    /// surface force and, when `near` a wall (`FaceScreen::near`), the walls' forces added.
+    ///
+    /// # Safety
+    /// As for `OwnCapillary::acceleration`: slot k's sums are complete and no other thread
+    /// touches them.
+    unsafe fn walls_and_surface(
+        &self,
+        k: usize,
+        sum: f64x4,
+        record: &[f64x4],
+        position: Vector<D>,
+        near: bool,
+    ) -> f64x4 {
+        let model = self.model;
+        let (mut a, drho) = lanes::split_sums::<D>(sum);
+        if let Some(capillary) = &self.capillary {
+            let inverse_density = lanes::unpack::<D>(record).inverse_density;
+            // SAFETY: the caller's promise.
+            a += unsafe { capillary.acceleration(k, inverse_density, position, &model.faces) };
+        }
+        if near {
+            let wall_reach = model.wall_model.reach();
+            let viscous = model.kinematic_viscosity > 0.0;
+            let support = self.kernel.support_radius();
+            let me = lanes::unpack::<D>(record);
+            for face in &model.faces {
+                let distance = face.distance(position);
+                if distance < wall_reach {
+                    a += face.normal * model.wall_model.acceleration(distance);
+                }
+                if face.no_slip && viscous && distance < support {
+                    a += self.no_slip(face, distance, &me);
+                }
+            }
+        }
+        lanes::sum_block(a, drho)
     }
 
     fn no_slip(&self, face: &WallFace<D>, distance: f64, me: &Record<D>) -> Vector<D> {
