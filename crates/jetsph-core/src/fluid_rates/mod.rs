@@ -86,8 +86,13 @@ pub trait StateSource<const D: usize>: Sync {
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
-    /// Whether particle i is free fluid (others get zero rates: their motion is prescribed).
-    fn is_fluid(&self, i: usize) -> bool;
+    /// Each particle's role: only free fluid gets rates (the others' motion is prescribed).
+    fn roles(&self) -> &[Role];
+    /// Whether particle i is free fluid.
+    #[inline(always)]
+    fn is_fluid(&self, i: usize) -> bool {
+        self.roles()[i] == Role::Fluid
+    }
     /// Position (m), velocity (m/s) and density (kg/m^3) of particle i.
     fn state(&self, i: usize) -> (Vector<D>, Vector<D>, f64);
 }
@@ -106,9 +111,8 @@ impl<const D: usize> StateSource<D> for StateView<'_, D> {
         self.position.len()
     }
 
-    #[inline(always)]
-    fn is_fluid(&self, i: usize) -> bool {
-        self.role[i] == Role::Fluid
+    fn roles(&self) -> &[Role] {
+        self.role
     }
 
     #[inline(always)]
@@ -353,7 +357,7 @@ impl<const D: usize> RateEvaluator<D> {
                 &source,
             );
         }
-        self.found(&|i| base.is_fluid(i), None)
+        self.found(base.role, None)
     }
 
     /// The grid, lists and records rebuilt for `state`.
@@ -396,11 +400,11 @@ impl<const D: usize> RateEvaluator<D> {
             self.records.resize(n * lanes::blocks::<D>(), f64x4::ZERO);
             let mut out = out;
             let again = out.as_deref_mut();
-            if let Some(bounds) = self.rates(&|i| state.is_fluid(i), again, Some(state)) {
+            if let Some(bounds) = self.rates(state.roles(), again, Some(state)) {
                 return bounds;
             }
             self.rebuild_for(state);
-            return self.found(&|i| state.is_fluid(i), out);
+            return self.found(state.roles(), out);
         }
         // The records are filled in the grid's slot order, and the same pass checks that the
         // lists still hold; when they do not, the grid and lists are rebuilt for this state
@@ -416,7 +420,7 @@ impl<const D: usize> RateEvaluator<D> {
         if !current {
             self.rebuild_for(state);
         }
-        self.found(&|i| state.is_fluid(i), out)
+        self.found(state.roles(), out)
     }
 
     /// Whether the pair pass may fill the records itself, in its first colour: each task
@@ -431,12 +435,8 @@ impl<const D: usize> RateEvaluator<D> {
     }
 
     /// `rates` at the state in the records, which are made.
-    fn found(
-        &mut self,
-        is_fluid: &(impl Fn(usize) -> bool + Sync),
-        out: Option<&mut [f64x4]>,
-    ) -> RateBounds {
-        self.rates(is_fluid, out, None::<&StateView<'_, D>>)
+    fn found(&mut self, roles: &[Role], out: Option<&mut [f64x4]>) -> RateBounds {
+        self.rates(roles, out, None::<&StateView<'_, D>>)
             .expect("a pass that does not fill the records runs to its end")
     }
 
@@ -445,7 +445,7 @@ impl<const D: usize> RateEvaluator<D> {
     /// particle's own terms.
     fn rates<S: StateSource<D>>(
         &mut self,
-        is_fluid: &(impl Fn(usize) -> bool + Sync),
+        roles: &[Role],
         out: Option<&mut [f64x4]>,
         fill: Option<&S>,
     ) -> Option<RateBounds> {
@@ -453,8 +453,8 @@ impl<const D: usize> RateEvaluator<D> {
         self.sums.resize(n, f64x4::ZERO);
         let h = self.model.smoothing_length;
         match self.model.kernel {
-            KernelKind::CubicSpline => self.sum(CubicSpline::new(h, D), is_fluid, out, fill),
-            KernelKind::WendlandC2 => self.sum(WendlandC2::new(h, D), is_fluid, out, fill),
+            KernelKind::CubicSpline => self.sum(CubicSpline::new(h, D), roles, out, fill),
+            KernelKind::WendlandC2 => self.sum(WendlandC2::new(h, D), roles, out, fill),
         }
     }
 
@@ -467,7 +467,7 @@ impl<const D: usize> RateEvaluator<D> {
     fn sum<K: Kernel, S: StateSource<D>>(
         &mut self,
         kernel: K,
-        is_fluid: &(impl Fn(usize) -> bool + Sync),
+        roles: &[Role],
         out: Option<&mut [f64x4]>,
         fill: Option<&S>,
     ) -> Option<RateBounds> {
@@ -530,7 +530,7 @@ impl<const D: usize> RateEvaluator<D> {
             grid: &self.grid,
             records,
             sums,
-            is_fluid,
+            roles,
             out: out.map(|rates| SharedOut(rates.as_mut_ptr())),
             capillary: own_capillary,
         };

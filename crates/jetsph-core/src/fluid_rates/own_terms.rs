@@ -10,18 +10,20 @@ use crate::lanes::{self, Record};
 use crate::lennard_jones::WallFace;
 use crate::neighbours::CellGrid;
 use crate::no_slip::NoSlipFluid;
+use crate::particles::Role;
 use crate::vector::Vector;
 
 /// A particle's own terms, once its pair sums are complete: gravity, the walls' forces, and
 /// the rates then written back to its sums (and out, by particle, in the same block).
-pub(super) struct OwnTerms<'a, const D: usize, K: Kernel, F> {
+pub(super) struct OwnTerms<'a, const D: usize, K: Kernel> {
     pub(super) kernel: K,
     pub(super) model: &'a FluidModel<D>,
     pub(super) screen: &'a FaceScreen<D>,
     pub(super) grid: &'a CellGrid<D>,
     pub(super) records: SharedRecords<D>,
     pub(super) sums: SharedSums,
-    pub(super) is_fluid: &'a F,
+    /// Each particle's role: only free fluid gets rates.
+    pub(super) roles: &'a [Role],
     /// The rates by particle, one block each as in the sums (`lanes::sum_block`).
     pub(super) out: Option<SharedOut<f64x4>>,
     pub(super) capillary: Option<OwnCapillary<'a, D>>,
@@ -79,7 +81,7 @@ impl<const D: usize> OwnCapillary<'_, D> {
     }
 }
 
-impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, F> {
+impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
     pub(super) fn none(&self) -> RateBounds {
         RateBounds {
             speed: 0.0,
@@ -110,6 +112,10 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
     ) -> RateBounds {
         let blocks = lanes::blocks::<D>();
         let order = self.grid.cell_order();
+        // A local slice, held in registers: read through `self`, the roles' pointer and
+        // length were loaded again for every slot (the stores through the shared sums may,
+        // for all the compiler knows, write anywhere).
+        let roles = self.roles;
         let mut bounds = self.none();
         let gravity = lanes::sum_block(self.model.gravity, 0.0);
         // The slab's records and order slices walked together: no bounds check per slot.
@@ -117,7 +123,7 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
         let slab_records = unsafe { self.records.slots(slots.clone()) }.chunks_exact(blocks);
         for ((k, &i), record) in slots.clone().zip(&order[slots]).zip(slab_records) {
             let i = i as usize;
-            let rates = if (self.is_fluid)(i) {
+            let rates = if roles[i] == Role::Fluid {
                 // SAFETY: the slot is in the calling task's slab.
                 let sum = unsafe { self.sums.get(k) } + gravity;
                 let position = lanes::position::<D>(record);
@@ -203,7 +209,7 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
             // (see `RateEvaluator::sum`).
             |slot| lanes::position::<D>(unsafe { records.slot(slot) }),
             |slot| {
-                (self.is_fluid)(order[slot] as usize).then(|| {
+                (self.roles[order[slot] as usize] == Role::Fluid).then(|| {
                     // SAFETY: as above.
                     let other = lanes::unpack::<D>(unsafe { records.slot(slot) });
                     (other.velocity, other.density)

@@ -9,6 +9,7 @@ use super::{StateSource, StateView};
 use crate::equation_of_state::Tait;
 use crate::lanes::{self, Record};
 use crate::neighbours::{CellGrid, NeighbourLists};
+use crate::particles::Role;
 use crate::vector::Vector;
 
 /// See `RateEvaluator::drift_check`.
@@ -71,8 +72,8 @@ impl<const D: usize> StateSource<D> for Kicked<'_, D> {
         self.base.len()
     }
 
-    fn is_fluid(&self, i: usize) -> bool {
-        self.base.is_fluid(i)
+    fn roles(&self) -> &[Role] {
+        self.base.role
     }
 
     #[inline(always)]
@@ -95,8 +96,22 @@ pub(super) fn record_of<const D: usize>(
     eos: &Tait,
     state: (Vector<D>, Vector<D>, f64),
 ) -> Record<D> {
+    if eos.exponent == 7.0 {
+        record_in::<D, true>(eos, state)
+    } else {
+        record_in::<D, false>(eos, state)
+    }
+}
+
+/// `record_of`, with `SEVENTH` telling whether the exponent is 7 (see
+/// `pressure_and_sound_speed`).
+#[inline(always)]
+fn record_in<const D: usize, const SEVENTH: bool>(
+    eos: &Tait,
+    state: (Vector<D>, Vector<D>, f64),
+) -> Record<D> {
     let (x, v, rho) = state;
-    let (pressure, sound_speed) = pressure_and_sound_speed(eos, rho);
+    let (pressure, sound_speed) = pressure_and_sound_speed::<SEVENTH>(eos, rho);
     Record {
         position: x,
         velocity: v,
@@ -155,16 +170,46 @@ pub(super) fn fill_run<const D: usize, S: StateSource<D>>(
     eos: &Tait,
     state: &S,
 ) -> bool {
-    let blocks = lanes::blocks::<D>();
-    let mut moved = false;
-    for (k, (record, &i)) in records.chunks_exact_mut(blocks).zip(order).enumerate() {
-        let x = state.state(i as usize);
-        lanes::pack(&record_of(eos, x), record);
-        if let Some(reference) = reference {
-            moved |= (x.0 - reference[k]).norm_squared() > limit;
+    // The equation of state's form told once a run, not once a slot.
+    if eos.exponent == 7.0 {
+        fill_run_in::<D, S, true>(records, order, reference, limit, eos, state)
+    } else {
+        fill_run_in::<D, S, false>(records, order, reference, limit, eos, state)
+    }
+}
+
+/// `fill_run`, with `SEVENTH` telling whether the exponent is 7 (`record_in`).
+#[inline(always)]
+fn fill_run_in<const D: usize, S: StateSource<D>, const SEVENTH: bool>(
+    records: &mut [f64x4],
+    order: &[u32],
+    reference: Option<&[Vector<D>]>,
+    limit: f64,
+    eos: &Tait,
+    state: &S,
+) -> bool {
+    let records = records.chunks_exact_mut(lanes::blocks::<D>()).zip(order);
+    // Two loops, so that the one with the drift check walks the references beside the
+    // records (no bounds check a slot) and neither tests whether there are any.
+    match reference {
+        Some(reference) => {
+            debug_assert_eq!(reference.len(), order.len());
+            let mut moved = false;
+            for ((record, &i), reference) in records.zip(reference) {
+                let x = state.state(i as usize);
+                lanes::pack(&record_in::<D, SEVENTH>(eos, x), record);
+                moved |= (x.0 - *reference).norm_squared() > limit;
+            }
+            moved
+        }
+        None => {
+            for (record, &i) in records {
+                let x = state.state(i as usize);
+                lanes::pack(&record_in::<D, SEVENTH>(eos, x), record);
+            }
+            false
         }
     }
-    moved
 }
 
 /// Re-sorts the grid for `state`, fills the records in the new order and builds the lists.
@@ -185,10 +230,12 @@ pub(super) fn rebuild<const D: usize, S: StateSource<D>>(
 }
 
 /// P(rho) and c(rho), sharing the powers of rho / rho0 for the common gamma = 7 (the same
-/// products, in the same order, as `Tait::pressure` and `Tait::local_sound_speed`).
+/// products, in the same order, as `Tait::pressure` and `Tait::local_sound_speed`);
+/// `SEVENTH` says that the exponent is 7, told by the caller once for many particles.
 #[inline(always)]
-fn pressure_and_sound_speed(eos: &Tait, density: f64) -> (f64, f64) {
-    if eos.exponent == 7.0 {
+fn pressure_and_sound_speed<const SEVENTH: bool>(eos: &Tait, density: f64) -> (f64, f64) {
+    debug_assert_eq!(SEVENTH, eos.exponent == 7.0);
+    if SEVENTH {
         let ratio = density / eos.rest_density;
         let r2 = ratio * ratio;
         let r4 = r2 * r2;

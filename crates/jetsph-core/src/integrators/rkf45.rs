@@ -223,9 +223,8 @@ impl<const D: usize, const S: usize> StateSource<D> for StageState<'_, D, S> {
         self.particles.len()
     }
 
-    #[inline(always)]
-    fn is_fluid(&self, i: usize) -> bool {
-        self.particles.role[i] == Role::Fluid
+    fn roles(&self) -> &[Role] {
+        &self.particles.role
     }
 
     #[inline(always)]
