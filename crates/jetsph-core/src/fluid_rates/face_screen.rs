@@ -53,7 +53,28 @@ impl<const D: usize> FaceScreen<D> {
     /// Whether `x` is within some face's reach (or its distance is not a number).
     #[inline(always)]
     pub(crate) fn near(&self, x: Vector<D>) -> bool {
-        self.groups.iter().any(|group| {
+        self.view().near(x)
+    }
+
+    /// The screen as a slice, for a loop over many particles to hold in registers: read
+    /// through the screen, the groups' pointer and length are loaded again for each particle
+    /// of a loop that stores through a raw pointer (which, for all the compiler knows, may
+    /// write them).
+    #[inline(always)]
+    pub(crate) fn view(&self) -> ScreenView<'_, D> {
+        ScreenView(&self.groups)
+    }
+}
+
+/// A `FaceScreen`'s groups (see `FaceScreen::view`).
+#[derive(Clone, Copy)]
+pub(crate) struct ScreenView<'a, const D: usize>(&'a [FaceGroup<D>]);
+
+impl<const D: usize> ScreenView<'_, D> {
+    /// `FaceScreen::near`.
+    #[inline(always)]
+    pub(crate) fn near(self, x: Vector<D>) -> bool {
+        self.0.iter().any(|group| {
             let mut distance = -group.offsets;
             for k in 0..D {
                 distance = group.normals[k].mul_add(f64x4::splat(x[k]), distance);

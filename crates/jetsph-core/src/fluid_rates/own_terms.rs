@@ -112,10 +112,11 @@ impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
     ) -> RateBounds {
         let blocks = lanes::blocks::<D>();
         let order = self.grid.cell_order();
-        // A local slice, held in registers: read through `self`, the roles' pointer and
-        // length were loaded again for every slot (the stores through the shared sums may,
-        // for all the compiler knows, write anywhere).
-        let roles = self.roles;
+        // Locals, held in registers: read through `self`, the roles', the screen's and the
+        // sums' pointers and lengths were loaded again for every slot (the stores through
+        // the shared sums may, for all the compiler knows, write anywhere).
+        let (roles, screen, sums) = (self.roles, self.screen.view(), self.sums);
+        let surface = self.capillary.is_some();
         let mut bounds = self.none();
         let gravity = lanes::sum_block(self.model.gravity, 0.0);
         // The slab's records and order slices walked together: no bounds check per slot.
@@ -125,10 +126,10 @@ impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
             let i = i as usize;
             let rates = if roles[i] == Role::Fluid {
                 // SAFETY: the slot is in the calling task's slab.
-                let sum = unsafe { self.sums.get(k) } + gravity;
+                let sum = unsafe { sums.get(k) } + gravity;
                 let position = lanes::position::<D>(record);
-                let near = self.screen.near(position);
-                let rates = if near || self.capillary.is_some() {
+                let near = screen.near(position);
+                let rates = if near || surface {
                     // SAFETY: as above.
                     unsafe { self.walls_and_surface(k, sum, record, position, near) }
                 } else {
@@ -148,7 +149,7 @@ impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
                 f64x4::ZERO
             };
             // SAFETY: as above.
-            unsafe { self.sums.set(k, rates) };
+            unsafe { sums.set(k, rates) };
             write(i, rates);
         }
         bounds
