@@ -86,8 +86,13 @@ pub trait StateSource<const D: usize>: Sync {
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
-    /// Whether particle i is free fluid (others get zero rates: their motion is prescribed).
-    fn is_fluid(&self, i: usize) -> bool;
+    /// Each particle's role: only free fluid gets rates (the others' motion is prescribed).
+    fn roles(&self) -> &[Role];
+    /// Whether particle i is free fluid.
+    #[inline(always)]
+    fn is_fluid(&self, i: usize) -> bool {
+        self.roles()[i] == Role::Fluid
+    }
     /// Position (m), velocity (m/s) and density (kg/m^3) of particle i.
     fn state(&self, i: usize) -> (Vector<D>, Vector<D>, f64);
 }
@@ -106,9 +111,8 @@ impl<const D: usize> StateSource<D> for StateView<'_, D> {
         self.position.len()
     }
 
-    #[inline(always)]
-    fn is_fluid(&self, i: usize) -> bool {
-        self.role[i] == Role::Fluid
+    fn roles(&self) -> &[Role] {
+        self.role
     }
 
     #[inline(always)]
@@ -268,17 +272,31 @@ impl<const D: usize> RateEvaluator<D> {
         self.evaluate_with(state, None)
     }
 
-    /// `evaluate`, writing the rates out too, by particle.
+    /// `evaluate`, writing the rates out too, by particle: one block each, dv/dt then
+    /// drho/dt, as `lanes::sum_block` lays them out (`lanes::split_sums` reads one). One
+    /// 32-byte store a particle, and a reader that weighs rates (a Runge-Kutta stage) weighs
+    /// the acceleration and the density rate together in one four-lane product.
+    pub fn evaluate_into_blocks<S: StateSource<D>>(
+        &mut self,
+        state: &S,
+        rates: &mut Vec<f64x4>,
+    ) -> RateBounds {
+        rates.resize(state.len(), f64x4::ZERO);
+        self.evaluate_with(state, Some(rates))
+    }
+
+    /// `evaluate_into_blocks`, with the rates split into dv/dt and drho/dt (for callers
+    /// outside a scheme's loop: it goes through a block array of its own).
     pub fn evaluate_into<S: StateSource<D>>(
         &mut self,
         state: &S,
         acceleration: &mut Vec<Vector<D>>,
         density_rate: &mut Vec<f64>,
     ) -> RateBounds {
-        let n = state.len();
-        acceleration.resize(n, Vector::zero());
-        density_rate.resize(n, 0.0);
-        self.evaluate_with(state, Some((acceleration, density_rate)))
+        let mut rates = Vec::new();
+        let bounds = self.evaluate_into_blocks(state, &mut rates);
+        (*acceleration, *density_rate) = rates.into_iter().map(lanes::split_sums::<D>).unzip();
+        bounds
     }
 
     /// Evaluates the rates at the state `half_dt` on from the last evaluation's, which was at
@@ -339,7 +357,7 @@ impl<const D: usize> RateEvaluator<D> {
                 &source,
             );
         }
-        self.found(&|i| base.is_fluid(i), None)
+        self.found(base.role, None)
     }
 
     /// The grid, lists and records rebuilt for `state`.
@@ -370,7 +388,7 @@ impl<const D: usize> RateEvaluator<D> {
     fn evaluate_with<S: StateSource<D>>(
         &mut self,
         state: &S,
-        out: Option<(&mut [Vector<D>], &mut [f64])>,
+        out: Option<&mut [f64x4]>,
     ) -> RateBounds {
         let n = state.len();
         let current = self.lists.reference().len() == n && self.grid.cell_order().len() == n;
@@ -381,12 +399,12 @@ impl<const D: usize> RateEvaluator<D> {
             // state, and the rates found as below.
             self.records.resize(n * lanes::blocks::<D>(), f64x4::ZERO);
             let mut out = out;
-            let again = out.as_mut().map(|(a, d)| (&mut **a, &mut **d));
-            if let Some(bounds) = self.rates(&|i| state.is_fluid(i), again, Some(state)) {
+            let again = out.as_deref_mut();
+            if let Some(bounds) = self.rates(state.roles(), again, Some(state)) {
                 return bounds;
             }
             self.rebuild_for(state);
-            return self.found(&|i| state.is_fluid(i), out);
+            return self.found(state.roles(), out);
         }
         // The records are filled in the grid's slot order, and the same pass checks that the
         // lists still hold; when they do not, the grid and lists are rebuilt for this state
@@ -402,7 +420,7 @@ impl<const D: usize> RateEvaluator<D> {
         if !current {
             self.rebuild_for(state);
         }
-        self.found(&|i| state.is_fluid(i), out)
+        self.found(state.roles(), out)
     }
 
     /// Whether the pair pass may fill the records itself, in its first colour: each task
@@ -417,12 +435,8 @@ impl<const D: usize> RateEvaluator<D> {
     }
 
     /// `rates` at the state in the records, which are made.
-    fn found(
-        &mut self,
-        is_fluid: &(impl Fn(usize) -> bool + Sync),
-        out: Option<(&mut [Vector<D>], &mut [f64])>,
-    ) -> RateBounds {
-        self.rates(is_fluid, out, None::<&StateView<'_, D>>)
+    fn found(&mut self, roles: &[Role], out: Option<&mut [f64x4]>) -> RateBounds {
+        self.rates(roles, out, None::<&StateView<'_, D>>)
             .expect("a pass that does not fill the records runs to its end")
     }
 
@@ -431,16 +445,16 @@ impl<const D: usize> RateEvaluator<D> {
     /// particle's own terms.
     fn rates<S: StateSource<D>>(
         &mut self,
-        is_fluid: &(impl Fn(usize) -> bool + Sync),
-        out: Option<(&mut [Vector<D>], &mut [f64])>,
+        roles: &[Role],
+        out: Option<&mut [f64x4]>,
         fill: Option<&S>,
     ) -> Option<RateBounds> {
         let n = self.records.len() / lanes::blocks::<D>();
         self.sums.resize(n, f64x4::ZERO);
         let h = self.model.smoothing_length;
         match self.model.kernel {
-            KernelKind::CubicSpline => self.sum(CubicSpline::new(h, D), is_fluid, out, fill),
-            KernelKind::WendlandC2 => self.sum(WendlandC2::new(h, D), is_fluid, out, fill),
+            KernelKind::CubicSpline => self.sum(CubicSpline::new(h, D), roles, out, fill),
+            KernelKind::WendlandC2 => self.sum(WendlandC2::new(h, D), roles, out, fill),
         }
     }
 
@@ -453,8 +467,8 @@ impl<const D: usize> RateEvaluator<D> {
     fn sum<K: Kernel, S: StateSource<D>>(
         &mut self,
         kernel: K,
-        is_fluid: &(impl Fn(usize) -> bool + Sync),
-        out: Option<(&mut [Vector<D>], &mut [f64])>,
+        roles: &[Role],
+        out: Option<&mut [f64x4]>,
         fill: Option<&S>,
     ) -> Option<RateBounds> {
         debug_assert!(fill.is_none() || self.fills_in_pair_pass());
@@ -516,8 +530,8 @@ impl<const D: usize> RateEvaluator<D> {
             grid: &self.grid,
             records,
             sums,
-            is_fluid,
-            out: out.map(|(a, d)| (SharedOut(a.as_mut_ptr()), SharedOut(d.as_mut_ptr()))),
+            roles,
+            out: out.map(|rates| SharedOut(rates.as_mut_ptr())),
             capillary: own_capillary,
         };
         let lists = &self.lists;

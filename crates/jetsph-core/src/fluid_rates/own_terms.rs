@@ -10,19 +10,22 @@ use crate::lanes::{self, Record};
 use crate::lennard_jones::WallFace;
 use crate::neighbours::CellGrid;
 use crate::no_slip::NoSlipFluid;
+use crate::particles::Role;
 use crate::vector::Vector;
 
 /// A particle's own terms, once its pair sums are complete: gravity, the walls' forces, and
-/// the rates then written back to its sums (and out, by particle).
-pub(super) struct OwnTerms<'a, const D: usize, K: Kernel, F> {
+/// the rates then written back to its sums (and out, by particle, in the same block).
+pub(super) struct OwnTerms<'a, const D: usize, K: Kernel> {
     pub(super) kernel: K,
     pub(super) model: &'a FluidModel<D>,
     pub(super) screen: &'a FaceScreen<D>,
     pub(super) grid: &'a CellGrid<D>,
     pub(super) records: SharedRecords<D>,
     pub(super) sums: SharedSums,
-    pub(super) is_fluid: &'a F,
-    pub(super) out: Option<(SharedOut<Vector<D>>, SharedOut<f64>)>,
+    /// Each particle's role: only free fluid gets rates.
+    pub(super) roles: &'a [Role],
+    /// The rates by particle, one block each as in the sums (`lanes::sum_block`).
+    pub(super) out: Option<SharedOut<f64x4>>,
     pub(super) capillary: Option<OwnCapillary<'a, D>>,
 }
 
@@ -78,7 +81,7 @@ impl<const D: usize> OwnCapillary<'_, D> {
     }
 }
 
-impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, F> {
+impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
     pub(super) fn none(&self) -> RateBounds {
         RateBounds {
             speed: 0.0,
@@ -91,63 +94,104 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
     /// over its fluid, with the speed and acceleration squared (the roots, monotonic, come once
     /// at the end).
     pub(super) fn finish(&self, slots: std::ops::Range<usize>) -> RateBounds {
-        let model = self.model;
+        // One loop with the rates written out and one without, so that the loop over the
+        // slots does not test which.
+        match self.out {
+            // SAFETY: `order` is a permutation, so each particle is written once.
+            Some(out) => self.finish_into(slots, |i, rates| unsafe { out.write(i, rates) }),
+            None => self.finish_into(slots, |_, _| {}),
+        }
+    }
+
+    /// `finish`, handing each particle's rates to `write`.
+    #[inline(always)]
+    fn finish_into(
+        &self,
+        slots: std::ops::Range<usize>,
+        write: impl Fn(usize, f64x4),
+    ) -> RateBounds {
         let blocks = lanes::blocks::<D>();
         let order = self.grid.cell_order();
-        let wall_reach = model.wall_model.reach();
-        let viscous = model.kinematic_viscosity > 0.0;
-        let support = self.kernel.support_radius();
+        // Locals, held in registers: read through `self`, the roles', the screen's and the
+        // sums' pointers and lengths were loaded again for every slot (the stores through
+        // the shared sums may, for all the compiler knows, write anywhere).
+        let (roles, screen, sums) = (self.roles, self.screen.view(), self.sums);
+        let surface = self.capillary.is_some();
         let mut bounds = self.none();
-        let gravity = lanes::sum_block(model.gravity, 0.0);
+        let gravity = lanes::sum_block(self.model.gravity, 0.0);
         // The slab's records and order slices walked together: no bounds check per slot.
         // SAFETY: the slab's records are made, and no thread writes them meanwhile.
         let slab_records = unsafe { self.records.slots(slots.clone()) }.chunks_exact(blocks);
         for ((k, &i), record) in slots.clone().zip(&order[slots]).zip(slab_records) {
             let i = i as usize;
-            let (a, drho) = if (self.is_fluid)(i) {
+            let rates = if roles[i] == Role::Fluid {
                 // SAFETY: the slot is in the calling task's slab.
-                let sum = unsafe { self.sums.get(k) } + gravity;
-                let (mut a, drho) = lanes::split_sums::<D>(sum);
+                let sum = unsafe { sums.get(k) } + gravity;
                 let position = lanes::position::<D>(record);
-                if let Some(capillary) = &self.capillary {
-                    let inverse_density = lanes::unpack::<D>(record).inverse_density;
+                let near = screen.near(position);
+                let rates = if near || surface {
                     // SAFETY: as above.
-                    a += unsafe {
-                        capillary.acceleration(k, inverse_density, position, &model.faces)
-                    };
-                }
-                if self.screen.near(position) {
-                    let me = lanes::unpack::<D>(record);
-                    for face in &model.faces {
-                        let distance = face.distance(position);
-                        if distance < wall_reach {
-                            a += face.normal * model.wall_model.acceleration(distance);
-                        }
-                        if face.no_slip && viscous && distance < support {
-                            a += self.no_slip(face, distance, &me);
-                        }
-                    }
-                }
+                    unsafe { self.walls_and_surface(k, sum, record, position, near) }
+                } else {
+                    // Nothing to add, so the block is the rates: dv/dt and drho/dt, and zero
+                    // in any lane past them, as in the sums and in gravity's block (that
+                    // `lanes::sum_block` would make of them again).
+                    sum
+                };
+                let (a, _) = lanes::split_sums::<D>(rates);
                 bounds = bounds.max(RateBounds {
                     speed: lanes::velocity::<D>(record).norm_squared(),
                     sound_speed: lanes::sound_speed::<D>(record),
                     acceleration: a.norm_squared(),
                 });
-                (a, drho)
+                rates
             } else {
-                (Vector::zero(), 0.0)
+                f64x4::ZERO
             };
             // SAFETY: as above.
-            unsafe { self.sums.set(k, lanes::sum_block(a, drho)) };
-            if let Some((a_out, drho_out)) = self.out {
-                // SAFETY: `order` is a permutation, so each particle is written once.
-                unsafe {
-                    a_out.write(i, a);
-                    drho_out.write(i, drho);
+            unsafe { sums.set(k, rates) };
+            write(i, rates);
+        }
+        bounds
+    }
+
+    /// The rates of the fluid in slot k, whose pair sums plus gravity are `sum`, with the
+    /// surface force and, when `near` a wall (`FaceScreen::near`), the walls' forces added.
+    ///
+    /// # Safety
+    /// As for `OwnCapillary::acceleration`: slot k's sums are complete and no other thread
+    /// touches them.
+    unsafe fn walls_and_surface(
+        &self,
+        k: usize,
+        sum: f64x4,
+        record: &[f64x4],
+        position: Vector<D>,
+        near: bool,
+    ) -> f64x4 {
+        let model = self.model;
+        let (mut a, drho) = lanes::split_sums::<D>(sum);
+        if let Some(capillary) = &self.capillary {
+            let inverse_density = lanes::unpack::<D>(record).inverse_density;
+            // SAFETY: the caller's promise.
+            a += unsafe { capillary.acceleration(k, inverse_density, position, &model.faces) };
+        }
+        if near {
+            let wall_reach = model.wall_model.reach();
+            let viscous = model.kinematic_viscosity > 0.0;
+            let support = self.kernel.support_radius();
+            let me = lanes::unpack::<D>(record);
+            for face in &model.faces {
+                let distance = face.distance(position);
+                if distance < wall_reach {
+                    a += face.normal * model.wall_model.acceleration(distance);
+                }
+                if face.no_slip && viscous && distance < support {
+                    a += self.no_slip(face, distance, &me);
                 }
             }
         }
-        bounds
+        lanes::sum_block(a, drho)
     }
 
     fn no_slip(&self, face: &WallFace<D>, distance: f64, me: &Record<D>) -> Vector<D> {
@@ -166,7 +210,7 @@ impl<const D: usize, K: Kernel, F: Fn(usize) -> bool + Sync> OwnTerms<'_, D, K, 
             // (see `RateEvaluator::sum`).
             |slot| lanes::position::<D>(unsafe { records.slot(slot) }),
             |slot| {
-                (self.is_fluid)(order[slot] as usize).then(|| {
+                (self.roles[order[slot] as usize] == Role::Fluid).then(|| {
                     // SAFETY: as above.
                     let other = lanes::unpack::<D>(unsafe { records.slot(slot) });
                     (other.velocity, other.density)
