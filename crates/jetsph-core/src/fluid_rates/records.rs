@@ -225,8 +225,11 @@ pub(super) fn rebuild<const D: usize, S: StateSource<D>>(
     grid.rebuild_with(state.len(), |i| state.state(i).0);
     fill(records, grid.cell_order(), None, eos, state);
     let blocks = lanes::blocks::<D>();
-    let records = &*records;
-    lists.build(grid, |k| lanes::position::<D>(&records[blocks * k..]));
+    // The slice and the block count held in the closure itself (`move`), not behind a
+    // reference to the vector and to a local: the search's loop, which writes each candidate
+    // through a pointer, read both again from memory for every candidate.
+    let records: &[f64x4] = records;
+    lists.build(grid, move |k| lanes::position::<D>(&records[blocks * k..]));
 }
 
 /// P(rho) and c(rho), sharing the powers of rho / rho0 for the common gamma = 7 (the same

@@ -375,24 +375,40 @@ impl<const D: usize> CellGrid<D> {
             wrap_offset: None,
             coords: [0; D],
             shift: Vector::zero(),
-            forward_of: None,
-            clip: 0,
         }
     }
 
-    /// The forward half of `stencil` for the particle in slot `own`: the rows after its own
-    /// (in the order of the remaining axes, the last slowest) and, in its own row, the slots
-    /// after `own`. Of two particles within the radius, each lies in the other's stencil, and
-    /// exactly one lies in the other's forward half: the forward halves hold every pair once.
-    /// A neighbour found there lies at most two layers further along the last axis (wrapping
-    /// where that axis is periodic).
+    /// The forward half of `stencil`, shared by every particle in the cell of `x_i`: the row
+    /// of that cell and the rows after it (in the order of the remaining axes, the last
+    /// slowest). The particle in slot `own` takes the rows after its own whole and, of the
+    /// ranges of its own row (`Stencil::in_own_row`), the slots after `own` (`forward_part`).
+    /// Of two particles within the radius, each lies in the other's stencil, and exactly one
+    /// lies in the other's forward half: the forward halves hold every pair once. A neighbour
+    /// found there lies at most two layers further along the last axis (wrapping where that
+    /// axis is periodic). The rows are the same for every particle of a cell, so a search in
+    /// cell order walks them once a cell, not once a particle (`cell_coords` tells the cell:
+    /// the stencil depends on the position through it alone).
     #[inline(always)]
-    pub fn forward_stencil(&self, x_i: Vector<D>, radius: f64, own: usize) -> Stencil<'_, D> {
+    pub fn forward_rows(&self, x_i: Vector<D>, radius: f64) -> Stencil<'_, D> {
         let mut stencil = self.stencil(x_i, radius);
         // The row whose offsets are all zero: code sum_k REACH (2 REACH + 1)^k.
         stencil.row = (stencil.rows - 1) / 2;
-        stencil.forward_of = Some(own);
         stencil
+    }
+}
+
+/// The part of a forward row's range `slots` that the particle in slot `own` takes: the
+/// slots after `own` in its own row (`in_own_row`), the whole range in the rows after it.
+#[inline(always)]
+fn forward_part(
+    slots: std::ops::Range<usize>,
+    in_own_row: bool,
+    own: usize,
+) -> std::ops::Range<usize> {
+    if in_own_row {
+        slots.start.max(own + 1).min(slots.end)..slots.end
+    } else {
+        slots
     }
 }
 
@@ -406,10 +422,15 @@ pub struct Stencil<'g, const D: usize> {
     wrap_offset: Option<isize>,
     coords: [usize; D],
     shift: Vector<D>,
-    /// In a forward stencil, the particle's own slot.
-    forward_of: Option<usize>,
-    /// Slots before this one are skipped in the row being visited.
-    clip: usize,
+}
+
+impl<const D: usize> Stencil<'_, D> {
+    /// Whether the range `next` gave last lies in the row of the query's own cell (each cell
+    /// of that row in turn where axis 0 wraps).
+    #[inline(always)]
+    pub fn in_own_row(&self) -> bool {
+        self.row == (self.rows - 1) / 2 + 1
+    }
 }
 
 impl<const D: usize> Iterator for Stencil<'_, D> {
@@ -437,9 +458,7 @@ impl<const D: usize> Iterator for Stencil<'_, D> {
                         continue;
                     }
                     let cell = grid.linear(self.coords);
-                    let end = grid.start(cell + 1);
-                    let start = grid.start(cell).max(self.clip).min(end);
-                    return Some((start..end, shift));
+                    return Some((grid.start(cell)..grid.start(cell + 1), shift));
                 }
                 self.wrap_offset = None;
             }
@@ -448,12 +467,6 @@ impl<const D: usize> Iterator for Stencil<'_, D> {
             }
             let width = (2 * REACH + 1) as usize;
             let mut code = self.row;
-            // A forward stencil starts at its own row, of which it takes the slots after its
-            // own; the rows after it it takes whole.
-            self.clip = match self.forward_of {
-                Some(own) if code == (self.rows - 1) / 2 => own + 1,
-                _ => 0,
-            };
             self.row += 1;
             let mut coords = self.home;
             let mut shift = Vector::<D>::zero();
@@ -498,9 +511,7 @@ impl<const D: usize> Iterator for Stencil<'_, D> {
             let (lo, hi) = (lo as usize, hi as usize);
             coords[0] = lo;
             let first = grid.linear(coords);
-            let end = grid.start(first + (hi - lo) + 1);
-            let start = grid.start(first).max(self.clip).min(end);
-            return Some((start..end, shift));
+            return Some((grid.start(first)..grid.start(first + (hi - lo) + 1), shift));
         }
     }
 }

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use super::slot_entries::{stored_length, Entry, Slab, SlabEntries};
-use super::CellGrid;
+use super::{forward_part, CellGrid};
 use crate::vector::Vector;
 
 /// Neighbour lists are padded to a whole number of this many entries: the pair loop takes
@@ -366,17 +366,35 @@ fn build_slab<const D: usize, E: Entry>(
     let radius_squared = radius * radius;
     list.clear();
     long.clear();
+    // The forward rows of the cell of the slot before (`CellGrid::forward_rows`), each range
+    // with its shift and whether it is in that cell's own row: the slots of a cell follow one
+    // another, and share them. The slots before `cell_end` are in that cell (the grid is
+    // current for these positions: each slot is in the cell of its position), so a slot's
+    // cell is computed from its position only where a new cell begins.
+    let mut cell_end = 0;
+    let mut rows: Vec<(std::ops::Range<usize>, Vector<D>, bool)> = Vec::new();
     for (length, k) in lengths.iter_mut().zip(slots) {
         let start = list.len();
         let x_k = position_of(k);
-        for (candidates, shift) in grid.forward_stencil(x_k, radius, k) {
+        if k >= cell_end {
+            let home = grid.cell_coords(x_k);
+            cell_end = grid.start(grid.linear(home) + 1);
+            debug_assert!(k < cell_end, "slot {k} lies in the cell of its position");
+            rows.clear();
+            let mut stencil = grid.forward_rows(x_k, radius);
+            while let Some((range, shift)) = stencil.next() {
+                rows.push((range, shift, stencil.in_own_row()));
+            }
+        }
+        for (range, shift, in_own_row) in &rows {
+            let candidates = forward_part(range.clone(), *in_own_row, k);
             if !E::holds(k, &candidates) {
                 return false;
             }
             // The distance test passes at random (about one candidate in two in 2D, one in
             // three in 3D): each candidate is written, and the length moves on only if it
             // passed, with no branch to mispredict.
-            let x_shifted = x_k - shift;
+            let x_shifted = x_k - *shift;
             if list.capacity() - list.len() < candidates.len() {
                 // Grown by an eighth, not doubled: the storage is kept from build to build, so
                 // doubling would leave up to half of the largest array of a run unused (a
@@ -387,14 +405,27 @@ fn build_slab<const D: usize, E: Entry>(
             let spare = &mut list.spare_capacity_mut()[..candidates.len()];
             let mut found = 0;
             for m in candidates {
-                spare[found].write(E::of(m, k));
+                // SAFETY: `found` counts the candidates before this one that passed, so it is
+                // below their count, `spare`'s length.
+                unsafe { spare.get_unchecked_mut(found) }.write(E::of(m, k));
                 found += ((x_shifted - position_of(m)).norm_squared() < radius_squared) as usize;
             }
             // SAFETY: the first `found` spare entries were written just above.
             unsafe { list.set_len(list.len() + found) };
         }
+        // Padded to whole lanes with the slot itself: the LANES - 1 entries after the list
+        // are written whatever its length, and the length takes those it needs, with no loop
+        // over a count that changes from slot to slot.
         let chunks = (list.len() - start).div_ceil(LANES);
-        list.resize(start + LANES * chunks, E::of(k, k));
+        if list.capacity() - list.len() < LANES - 1 {
+            list.reserve_exact((LANES - 1).max(list.capacity() / 8));
+        }
+        for pad in &mut list.spare_capacity_mut()[..LANES - 1] {
+            pad.write(E::of(k, k));
+        }
+        // SAFETY: the entries up to `start + LANES * chunks`, at most LANES - 1 past the
+        // list's end, were written.
+        unsafe { list.set_len(start + LANES * chunks) };
         let is_long;
         (*length, is_long) = stored_length(chunks);
         if is_long {
@@ -565,6 +596,47 @@ mod tests {
         // Across a periodic side a slot lists slots behind it, which only the wide form holds.
         assert!(lists_hold_each_pair_once::<2>([true, true]) > 0);
         assert!(lists_hold_each_pair_once::<3>([false, true, true]) > 0);
+    }
+
+    #[test]
+    fn slots_that_share_a_cell_list_what_their_own_searches_find_in_the_same_order() {
+        // The build walks a cell's forward rows once for all its slots; each slot's list must
+        // be what a search of its own finds, entry for entry (the order of the pair sums
+        // rests on it), with each slot's own row clipped after it. Scattered particles, a few
+        // to a cell in 2D, on open and periodic axes (whose rows wrap cell by cell).
+        fn check<const D: usize>(periodic: [bool; D]) {
+            let (support, skin) = (0.1, 0.01);
+            let radius = support + skin;
+            let mut lists = NeighbourLists::<D>::new(support, skin);
+            let mut grid =
+                CellGrid::new(Vector::zero(), Vector::splat(1.0), radius, periodic).unwrap();
+            let positions = scattered::<D>(1200, 21);
+            grid.rebuild(&positions);
+            let order = grid.cell_order().to_vec();
+            let at = |k: usize| positions[order[k] as usize];
+            lists.build(&grid, at);
+            let (listed, _) = listed(&lists, positions.len());
+            let mut shared = 0;
+            for (k, listed) in listed.iter().enumerate() {
+                let x_k = at(k);
+                shared +=
+                    usize::from(k > 0 && grid.cell_coords(at(k - 1)) == grid.cell_coords(x_k));
+                let mut own = Vec::new();
+                let mut stencil = grid.forward_rows(x_k, radius);
+                while let Some((range, shift)) = stencil.next() {
+                    for m in super::forward_part(range, stencil.in_own_row(), k) {
+                        if (x_k - shift - at(m)).norm_squared() < radius * radius {
+                            own.push(m);
+                        }
+                    }
+                }
+                assert_eq!(*listed, own, "slot {k}");
+            }
+            assert!(shared > 50, "slots share cells ({shared})");
+        }
+        check::<2>([false, false]);
+        check::<2>([true, true]);
+        check::<3>([true, false, true]);
     }
 
     #[test]
