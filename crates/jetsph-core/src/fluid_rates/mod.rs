@@ -19,6 +19,8 @@
 //! `NeighbourLists`): no two threads ever add to one particle at once, and every particle's sums
 //! are taken in an order that does not depend on the thread count.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 use wide::f64x4;
 
@@ -165,6 +167,12 @@ pub struct RateEvaluator<const D: usize> {
     confinement: Confinement<D>,
     /// With surface tension: the faces within the kernel's support, and the passes' scratch.
     capillary: Option<(FaceScreen<D>, Capillary)>,
+    /// The particle (by index; `usize::MAX` for none) that had drifted farthest in the task
+    /// that stopped the last pair pass to find the lists stale: the fastest of the flow, the
+    /// first to leave them again. An evaluation that fills the records in its pair pass tests
+    /// it alone first (see `evaluate_with`). Only a guess: any index stands for some
+    /// particle, and the test only decides whether the pass runs at all.
+    watch: AtomicUsize,
 }
 
 impl<const D: usize> RateEvaluator<D> {
@@ -197,6 +205,7 @@ impl<const D: usize> RateEvaluator<D> {
             screen,
             confinement,
             capillary,
+            watch: AtomicUsize::new(usize::MAX),
         }
     }
 
@@ -214,8 +223,9 @@ impl<const D: usize> RateEvaluator<D> {
     /// has just made current for them (as the simulation does when it sorts by cell).
     pub fn prepare(&mut self, positions: &[Vector<D>]) {
         let order = self.grid.cell_order();
+        // The slices held in the closure (`move`), as in `records::rebuild`.
         self.lists
-            .build(&self.grid, |k| positions[order[k] as usize]);
+            .build(&self.grid, move |k| positions[order[k] as usize]);
     }
 
     /// The grid's cell order, and the records' memory (at least `bytes` of it) lent as scratch
@@ -396,12 +406,19 @@ impl<const D: usize> RateEvaluator<D> {
             // The records are filled in the pair pass's first colour, each task its own slots,
             // and the same tasks check that the lists still hold; when they do not, the pass
             // stops and what it wrote is thrown away: the grid and lists are rebuilt for this
-            // state, and the rates found as below.
+            // state, and the rates found as below. The tasks notice only as they reach the
+            // particles that drifted, so a stopped pass has done most of its pairs (on the
+            // plane jet, 56 to 70 % of them: the first to leave the lists are the jet's front
+            // or the nozzle's newest, at either end of the slabs). The watched particle, the
+            // farthest drifted when a pass last stopped, is tested alone first: where it has
+            // left the lists the pass would stop too, and is not run.
             self.records.resize(n * lanes::blocks::<D>(), f64x4::ZERO);
             let mut out = out;
-            let again = out.as_deref_mut();
-            if let Some(bounds) = self.rates(state.roles(), again, Some(state)) {
-                return bounds;
+            if !self.watched_drifted(state) {
+                let again = out.as_deref_mut();
+                if let Some(bounds) = self.rates(state.roles(), again, Some(state)) {
+                    return bounds;
+                }
             }
             self.rebuild_for(state);
             return self.found(state.roles(), out);
@@ -421,6 +438,17 @@ impl<const D: usize> RateEvaluator<D> {
             self.rebuild_for(state);
         }
         self.found(state.roles(), out)
+    }
+
+    /// Whether the watched particle (`watch`) has moved more than half the skin since the
+    /// lists were built, at `state`, for which they are current: the test of `fill_run`.
+    fn watched_drifted<S: StateSource<D>>(&self, state: &S) -> bool {
+        let i = self.watch.load(Ordering::Relaxed);
+        i < state.len() && {
+            let k = self.grid.slots().map_or(i, |s| s[i] as usize);
+            let reference = self.lists.reference()[k];
+            (state.state(i).0 - reference).norm_squared() > self.lists.drift_limit_squared()
+        }
     }
 
     /// Whether the pair pass may fill the records itself, in its first colour: each task
@@ -544,6 +572,7 @@ impl<const D: usize> RateEvaluator<D> {
         let order = self.grid.cell_order();
         let (reference, limit) = (lists.reference(), lists.drift_limit_squared());
         let eos = &self.model.eos;
+        let watch = &self.watch;
         // SAFETY (prepare, pairs): the schedule gives each task slots that no other task of its
         // colour touches, and in the first colour, the slots of the two slabs whose records
         // its pairs read (`NeighbourLists::in_two_colours_prepared`).
@@ -554,6 +583,7 @@ impl<const D: usize> RateEvaluator<D> {
                     let records = records.slots_mut(slots.clone());
                     let (order, reference) = (&order[slots.clone()], &reference[slots.clone()]);
                     if fill_run(records, order, Some(reference), limit, eos, state) {
+                        watch.store(farthest(order, reference, state), Ordering::Relaxed);
                         return false;
                     }
                 }
@@ -585,4 +615,21 @@ impl<const D: usize> RateEvaluator<D> {
             acceleration: bounds.acceleration.sqrt(),
         })
     }
+}
+
+/// Of the particles `order` (by slot, with their positions `reference` when the lists were
+/// built), the one that has moved farthest since at `state` (the first of equals).
+fn farthest<const D: usize, S: StateSource<D>>(
+    order: &[u32],
+    reference: &[Vector<D>],
+    state: &S,
+) -> usize {
+    let mut best = (f64::NEG_INFINITY, usize::MAX);
+    for (&i, reference) in order.iter().zip(reference) {
+        let drift = (state.state(i as usize).0 - *reference).norm_squared();
+        if drift > best.0 {
+            best = (drift, i as usize);
+        }
+    }
+    best.1
 }
