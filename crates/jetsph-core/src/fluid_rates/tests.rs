@@ -408,3 +408,71 @@ fn pair_loop_equals_the_equations_summed_pair_by_pair() {
     check_against_brute_force::<3>(7, false, true, 4);
     check_against_brute_force::<3>(7, true, false, 5);
 }
+
+#[test]
+fn a_watched_particle_out_of_the_lists_rebuilds_them_for_the_rates_a_stopped_pass_gives() {
+    // A particle moved past half the skin stops the pair pass and is watched; when it leaves
+    // the lists again the evaluation rebuilds them without running the pass, and its rates
+    // are those of an evaluator that watches no particle (whose pass stops), bit for bit.
+    let dx = 0.01;
+    let model = model::<2>(dx);
+    let h = model.smoothing_length;
+    let (mut x, v, rho) = cloud::<2>(14, dx, 6);
+    let roles = vec![Role::Fluid; x.len()];
+    let grid = || {
+        CellGrid::new(
+            Vector([-dx; 2]),
+            Vector([15.0 * dx; 2]),
+            RateEvaluator::search_radius(&model),
+            [false; 2],
+        )
+        .unwrap()
+    };
+    let evaluate = |evaluator: &mut RateEvaluator<2>, x: &[Vector<2>]| {
+        let mut rates = (Vec::new(), Vec::new());
+        let state = StateView {
+            position: x,
+            velocity: &v,
+            density: &rho,
+            role: &roles,
+        };
+        evaluator.evaluate_into(&state, &mut rates.0, &mut rates.1);
+        rates
+    };
+    let (mut watching, mut blind) = (
+        RateEvaluator::new(model.clone(), grid()),
+        RateEvaluator::new(model.clone(), grid()),
+    );
+    for evaluator in [&mut watching, &mut blind] {
+        evaluate(evaluator, &x);
+    }
+    x[5][0] += 0.06 * h;
+    for evaluator in [&mut watching, &mut blind] {
+        evaluate(evaluator, &x);
+        assert_eq!(
+            evaluator.list_builds(),
+            2,
+            "the pass stopped and the lists were rebuilt"
+        );
+        assert_eq!(
+            evaluator.watch.load(Ordering::Relaxed),
+            5,
+            "the drifted one is watched"
+        );
+    }
+    blind.watch.store(usize::MAX, Ordering::Relaxed);
+    x[5][0] += 0.06 * h;
+    assert!(watching.watched_drifted(&StateView {
+        position: &x,
+        velocity: &v,
+        density: &rho,
+        role: &roles,
+    }));
+    let (watched, unwatched) = (evaluate(&mut watching, &x), evaluate(&mut blind, &x));
+    assert_eq!(watching.list_builds(), 3);
+    assert_eq!(blind.list_builds(), 3);
+    assert_eq!(watched.0, unwatched.0);
+    assert_eq!(watched.1, unwatched.1);
+    // Against the equations too, so that neither path is wrong the same way.
+    assert_close(&watched, &brute_force(&model, None, &x, &v, &rho, &roles));
+}
