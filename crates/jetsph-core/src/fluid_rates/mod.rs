@@ -408,10 +408,10 @@ impl<const D: usize> RateEvaluator<D> {
             // stops and what it wrote is thrown away: the grid and lists are rebuilt for this
             // state, and the rates found as below. The tasks notice only as they reach the
             // particles that drifted, so a stopped pass has done most of its pairs (on the
-            // plane jet, 56 to 70 % of them: the first to leave the lists are the jet's front
-            // or the nozzle's newest, at either end of the slabs). The watched particle, the
-            // farthest drifted when a pass last stopped, is tested alone first: where it has
-            // left the lists the pass would stop too, and is not run.
+            // plane jet, 56 to 70 % of them: the first particle to leave the lists lies in the
+            // first tenth of the slots or in the last fifth, seldom between). The watched
+            // particle, the farthest drifted when a pass last stopped, is tested alone first:
+            // where it has left the lists the pass would stop too, and is not run.
             self.records.resize(n * lanes::blocks::<D>(), f64x4::ZERO);
             let mut out = out;
             if !self.watched_drifted(state) {
