@@ -172,21 +172,26 @@ pub(super) fn fill_run<const D: usize, S: StateSource<D>>(
 ) -> bool {
     // The equation of state's form told once a run, not once a slot.
     if eos.exponent == 7.0 {
-        fill_run_in::<D, S, true>(records, order, reference, limit, eos, state)
+        fill_run_with(records, order, reference, limit, state, |x| {
+            record_in::<D, true>(eos, x)
+        })
     } else {
-        fill_run_in::<D, S, false>(records, order, reference, limit, eos, state)
+        fill_run_with(records, order, reference, limit, state, |x| {
+            record_in::<D, false>(eos, x)
+        })
     }
 }
 
-/// `fill_run`, with `SEVENTH` telling whether the exponent is 7 (`record_in`).
+/// `fill_run`, each record made of its particle's state by `make` (`record_in` for the
+/// exponent's form, inlined in each instance).
 #[inline(always)]
-fn fill_run_in<const D: usize, S: StateSource<D>, const SEVENTH: bool>(
+fn fill_run_with<const D: usize, S: StateSource<D>>(
     records: &mut [f64x4],
     order: &[u32],
     reference: Option<&[Vector<D>]>,
     limit: f64,
-    eos: &Tait,
     state: &S,
+    make: impl Fn((Vector<D>, Vector<D>, f64)) -> Record<D>,
 ) -> bool {
     let records = records.chunks_exact_mut(lanes::blocks::<D>()).zip(order);
     // Two loops, so that the one with the drift check walks the references beside the
@@ -197,7 +202,7 @@ fn fill_run_in<const D: usize, S: StateSource<D>, const SEVENTH: bool>(
             let mut moved = false;
             for ((record, &i), reference) in records.zip(reference) {
                 let x = state.state(i as usize);
-                lanes::pack(&record_in::<D, SEVENTH>(eos, x), record);
+                lanes::pack(&make(x), record);
                 moved |= (x.0 - *reference).norm_squared() > limit;
             }
             moved
@@ -205,7 +210,7 @@ fn fill_run_in<const D: usize, S: StateSource<D>, const SEVENTH: bool>(
         None => {
             for (record, &i) in records {
                 let x = state.state(i as usize);
-                lanes::pack(&record_in::<D, SEVENTH>(eos, x), record);
+                lanes::pack(&make(x), record);
             }
             false
         }
