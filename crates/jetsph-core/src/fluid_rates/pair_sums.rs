@@ -160,6 +160,21 @@ pub(super) struct PairSums<'a, const D: usize, K: Kernel> {
     pub(super) capillary: Option<PairCapillary<'a>>,
 }
 
+/// What a chunk's terms need of its head (see `PairSums::pair_sums`).
+struct Head<const D: usize> {
+    offsets: [usize; LANES],
+    bytes: [usize; LANES],
+    other: lanes::Lanes<D>,
+    r_ji: [f64x4; D],
+    v_ji: [f64x4; D],
+    v_dot_r: f64x4,
+    r2: f64x4,
+    r: f64x4,
+    rho_sum: f64x4,
+    softened_sum: f64x4,
+    shared: f64x4,
+}
+
 /// What the surface force's smoothing reads and writes in the pair loop.
 pub(super) struct PairCapillary<'a> {
     /// [interface curvature, reliability] by slot.
@@ -275,7 +290,9 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         // The neighbours' records and sums are addressed from the list's base, each by one
         // byte offset (`lanes::block_bytes`).
         let base = list.base();
-        for offsets in list.offset_chunks() {
+        // The head of a chunk: its records, separations, r and the shared division, the long
+        // chain of latencies (two loads, the square root, the division) that the rest waits on.
+        let head = |offsets: [usize; LANES]| {
             let bytes = offsets.map(lanes::block_bytes);
             // SAFETY: every listed slot is below the particle count and in this slab or the
             // next (checked when the lists are built), whose records are made and which no
@@ -306,6 +323,35 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             let rho_sum = rho_i + other.density;
             let softened_sum = (r2 + splat(eta_squared)) * rho_sum;
             let shared = splat(1.0) / (r * softened_sum);
+            Head {
+                offsets,
+                bytes,
+                other,
+                r_ji,
+                v_ji,
+                v_dot_r,
+                r2,
+                r,
+                rho_sum,
+                softened_sum,
+                shared,
+            }
+        };
+        // The terms of a chunk from its head, added to both particles of each pair.
+        let mut tail = |chunk: Head<D>| {
+            let Head {
+                offsets,
+                bytes,
+                other,
+                r_ji,
+                v_ji,
+                v_dot_r,
+                r2,
+                r,
+                rho_sum,
+                softened_sum,
+                shared,
+            } = chunk;
             // m F(r), zero beyond the support (the list's skin): the pair then adds nothing.
             let f = kernel.gradient_factors(r, shared * softened_sum);
             // Monaghan's Pi_ij for approaching pairs, mu = h v.r / (r^2 + eta^2):
@@ -372,6 +418,20 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
                     unsafe { smoothing.add(j[lane], by_lane[lane]) };
                 }
             }
+        };
+        // Software pipelined: the next chunk's head is issued before this chunk's terms, so
+        // that its square root and division run while these wait on the last ones (on the 2D
+        // dam break a quarter of the loop's samples sat just after them). Each chunk's terms
+        // are still added in list order, so every sum is the same, bit for bit.
+        let mut chunks = list.offset_chunks();
+        if let Some(first) = chunks.next() {
+            let mut current = head(first);
+            for offsets in chunks {
+                let next = head(offsets);
+                tail(current);
+                current = next;
+            }
+            tail(current);
         }
         // Lanes summed in a fixed order, the same on every target.
         let total = |lanes: f64x4| {
