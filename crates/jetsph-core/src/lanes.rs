@@ -199,6 +199,60 @@ pub unsafe fn gather_at<const D: usize>(records: *const f64x4, bytes: [usize; 4]
     }
 }
 
+/// A particle's record blocks made ready for `relative_at`: the lanes that the pair loop sums
+/// (density, P/rho^2, sound speed, 1/rho) negated, exactly, so that one subtraction per block
+/// gives each neighbour's differences (x_j - x_i, v_j - v_i) and sums (rho_j - (-rho_i), which
+/// is rho_i + rho_j bit for bit) at once.
+#[inline(always)]
+pub fn relative_blocks<const D: usize>(blocks: &[f64x4]) -> [f64x4; 3] {
+    let sign = -0.0;
+    let masks: [[f64; 4]; 3] = if D == 2 {
+        [[0.0; 4], [sign; 4], [0.0; 4]]
+    } else {
+        [
+            [0.0, 0.0, 0.0, sign],
+            [0.0, 0.0, 0.0, sign],
+            [sign, sign, 0.0, 0.0],
+        ]
+    };
+    let mut out = [f64x4::ZERO; 3];
+    for (k, block) in blocks.iter().take(self::blocks::<D>()).enumerate() {
+        out[k] = *block ^ f64x4::new(masks[k]);
+    }
+    out
+}
+
+/// The records of the slots whose sum blocks lie `bytes` (`block_bytes`) past those of the
+/// slot whose record is at `records`, relative to a particle's (`relative_blocks`): each
+/// neighbour's blocks minus the particle's, then lane by lane, so that the position and velocity
+/// hold x_j - x_i and v_j - v_i and the rest rho_i + rho_j, P_i + P_j, c_i + c_j and
+/// 1/rho_i + 1/rho_j, each bit for bit as the pair loop made them from `gather_at` and the
+/// particle's splats. A subtraction per block and neighbour where those took a broadcast and a
+/// spill per quantity and list: the 2D dam break's lists are three or four chunks long.
+///
+/// # Safety
+/// As `gather_at`.
+#[inline(always)]
+pub unsafe fn relative_at<const D: usize>(
+    records: *const f64x4,
+    bytes: [usize; 4],
+    mine: &[f64x4; 3],
+) -> Lanes<D> {
+    let b = blocks::<D>();
+    // SAFETY: the caller's promise.
+    unsafe {
+        let at = bytes.map(|t| records.byte_add(b * t));
+        lanes_of(|k| {
+            [
+                *at[0].add(k) - mine[k],
+                *at[1].add(k) - mine[k],
+                *at[2].add(k) - mine[k],
+                *at[3].add(k) - mine[k],
+            ]
+        })
+    }
+}
+
 /// Four records side by side from their blocks: `block(k)` is block k of each of the four.
 #[inline(always)]
 fn lanes_of<const D: usize>(block: impl Fn(usize) -> [f64x4; 4]) -> Lanes<D> {
@@ -360,6 +414,43 @@ mod tests {
         assert_eq!(
             at.inverse_density.to_array(),
             lanes.inverse_density.to_array()
+        );
+        // Relative to slot 2: differences and sums, bit for bit as from the lanes and splats.
+        let mine = relative_blocks::<D>(&records[2 * b..]);
+        let me = record::<D>(2.0);
+        // SAFETY: as above.
+        let relative = unsafe {
+            relative_at::<D>(records[b..].as_ptr(), [4, 0, 3, 0].map(block_bytes), &mine)
+        };
+        let same = |got: f64x4, want: f64x4| {
+            assert_eq!(
+                got.to_array().map(f64::to_bits),
+                want.to_array().map(f64::to_bits)
+            );
+        };
+        let splat = f64x4::splat;
+        for k in 0..D {
+            same(
+                relative.position[k],
+                lanes.position[k] - splat(me.position[k]),
+            );
+            same(
+                relative.velocity[k],
+                lanes.velocity[k] - splat(me.velocity[k]),
+            );
+        }
+        same(relative.density, splat(me.density) + lanes.density);
+        same(
+            relative.pressure_term,
+            splat(me.pressure_term) + lanes.pressure_term,
+        );
+        same(
+            relative.sound_speed,
+            splat(me.sound_speed) + lanes.sound_speed,
+        );
+        same(
+            relative.inverse_density,
+            splat(me.inverse_density) + lanes.inverse_density,
         );
         let dv: [f64x4; D] =
             std::array::from_fn(|k| f64x4::new(std::array::from_fn(|l| (10 * k + l) as f64)));

@@ -128,6 +128,25 @@ impl<const D: usize> SharedRecords<D> {
         unsafe { lanes::gather_at::<D>(self.0.add(b * base), bytes) }
     }
 
+    /// `gather_at` relative to a particle's record (`lanes::relative_at`).
+    ///
+    /// # Safety
+    /// As `gather_at`.
+    #[inline(always)]
+    pub(crate) unsafe fn relative_at(
+        self,
+        base: usize,
+        bytes: [usize; 4],
+        mine: &[f64x4; 3],
+    ) -> lanes::Lanes<D> {
+        let b = lanes::blocks::<D>();
+        debug_assert!(bytes
+            .iter()
+            .all(|&t| b * (base + 1) * std::mem::size_of::<f64x4>() + b * t
+                <= self.1 * std::mem::size_of::<f64x4>()));
+        unsafe { lanes::relative_at::<D>(self.0.add(b * base), bytes, mine) }
+    }
+
     /// Slot `k`'s record.
     ///
     /// # Safety
@@ -171,6 +190,8 @@ struct Head<const D: usize> {
     r2: f64x4,
     r: f64x4,
     rho_sum: f64x4,
+    p_sum: f64x4,
+    c_sum: f64x4,
     softened_sum: f64x4,
     shared: f64x4,
 }
@@ -265,7 +286,9 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             }
         }
         // SAFETY: slot k is in this slab, whose records no thread writes meanwhile.
-        let me = lanes::unpack::<D>(unsafe { records.slot(k) });
+        let my_record = unsafe { records.slot(k) };
+        let me = lanes::unpack::<D>(my_record);
+        let mine = lanes::relative_blocks::<D>(my_record);
 
         let splat = f64x4::splat;
         let (rho_i, p_i, c_i, inverse_rho_i) = (
@@ -297,19 +320,50 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             // SAFETY: every listed slot is below the particle count and in this slab or the
             // next (checked when the lists are built), whose records are made and which no
             // thread writes meanwhile.
-            let other = unsafe { records.gather_at(base, bytes) };
-            // r_ji = -r_ij and v_ji = -v_ij, each exactly (rounding to nearest is symmetric, and
-            // so is the periodic fold): the neighbour's lanes minus the particle's splat, which
-            // the subtraction reads from memory, where x_i - x_j took a load of its own. Their
-            // products are those of r_ij and v_ij, bit for bit.
             let mut r_ji = [f64x4::ZERO; D];
             let mut v_ji = [f64x4::ZERO; D];
-            for k in 0..D {
-                r_ji[k] = other.position[k] - splat(me.position[k]);
-                if PERIODIC && period[k].0 > 0.0 {
-                    r_ji[k] -= splat(period[k].0) * (r_ji[k] * splat(period[k].1)).round();
+            // The laminar term, density diffusion and the curvature smoothing read the
+            // neighbour's own density and 1/rho; the rest only its differences from the
+            // particle and the sums, which one subtraction a block gives (`lanes::relative_at`;
+            // `other` then holds those).
+            let (other, rho_sum, p_sum, c_sum) = if EXTRAS || SURFACE {
+                // SAFETY: every listed slot is below the particle count and in this slab or
+                // the next (checked when the lists are built), whose records are made and which
+                // no thread writes meanwhile.
+                let other = unsafe { records.gather_at(base, bytes) };
+                // r_ji = -r_ij and v_ji = -v_ij, each exactly (rounding to nearest is
+                // symmetric, and so is the periodic fold): the neighbour's lanes minus the
+                // particle's splat. Their products are those of r_ij and v_ij, bit for bit.
+                for k in 0..D {
+                    r_ji[k] = other.position[k] - splat(me.position[k]);
+                    v_ji[k] = other.velocity[k] - splat(me.velocity[k]);
                 }
-                v_ji[k] = other.velocity[k] - splat(me.velocity[k]);
+                // Sums, not means: the halves are in the constants.
+                let rho_sum = rho_i + other.density;
+                (
+                    other,
+                    rho_sum,
+                    p_i + other.pressure_term,
+                    c_i + other.sound_speed,
+                )
+            } else {
+                // SAFETY: as above.
+                let relative = unsafe { records.relative_at(base, bytes, &mine) };
+                r_ji = relative.position;
+                v_ji = relative.velocity;
+                (
+                    relative,
+                    relative.density,
+                    relative.pressure_term,
+                    relative.sound_speed,
+                )
+            };
+            if PERIODIC {
+                for (k, p) in period.iter().enumerate() {
+                    if p.0 > 0.0 {
+                        r_ji[k] -= splat(p.0) * (r_ji[k] * splat(p.1)).round();
+                    }
+                }
             }
             let mut r2 = r_ji[0] * r_ji[0];
             let mut v_dot_r = v_ji[0] * r_ji[0];
@@ -319,8 +373,6 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             }
             let r2 = r2.fast_max(splat(smallest_r2));
             let r = r2.sqrt();
-            // Sums, not means: the halves are in the constants.
-            let rho_sum = rho_i + other.density;
             let softened_sum = (r2 + splat(eta_squared)) * rho_sum;
             let shared = splat(1.0) / (r * softened_sum);
             Head {
@@ -333,6 +385,8 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
                 r2,
                 r,
                 rho_sum,
+                p_sum,
+                c_sum,
                 softened_sum,
                 shared,
             }
@@ -349,6 +403,8 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
                 r2,
                 r,
                 rho_sum,
+                p_sum,
+                c_sum,
                 softened_sum,
                 shared,
             } = chunk;
@@ -357,7 +413,6 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             // Monaghan's Pi_ij for approaching pairs, mu = h v.r / (r^2 + eta^2):
             // (beta mu - alpha c_mean) mu / rho_mean, with mu_over_rho = mu / rho_mean.
             let mu_over_rho = splat(2.0 * h) * v_dot_r * (shared * r);
-            let c_sum = c_i + other.sound_speed;
             let viscosity = if LINEAR || beta == 0.0 {
                 splat(-0.5 * alpha) * c_sum * mu_over_rho
             } else {
@@ -365,7 +420,7 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
                     * mu_over_rho
             };
             let approaching = v_dot_r.simd_lt(f64x4::ZERO);
-            let momentum = p_i + other.pressure_term + (viscosity & approaching);
+            let momentum = p_sum + (viscosity & approaching);
             // -(momentum F), exactly: times r_ji, it gives r_ij momentum F bit for bit.
             let pull = -(momentum * f);
             let continuity = v_dot_r * f;
