@@ -317,9 +317,6 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         // chain of latencies (two loads, the square root, the division) that the rest waits on.
         let head = |offsets: [usize; LANES]| {
             let bytes = offsets.map(lanes::block_bytes);
-            // SAFETY: every listed slot is below the particle count and in this slab or the
-            // next (checked when the lists are built), whose records are made and which no
-            // thread writes meanwhile.
             let mut r_ji = [f64x4::ZERO; D];
             let mut v_ji = [f64x4::ZERO; D];
             // The laminar term, density diffusion and the curvature smoothing read the
