@@ -273,27 +273,46 @@ impl<const D: usize> NeighbourLists<D> {
 
         let radius = self.radius;
         let position_of = &position_of;
-        let lengths = split_at_bounds(&mut self.lengths, &self.slab_start);
+        let slab_start = &self.slab_start;
+        let lengths = split_at_bounds(&mut self.lengths, slab_start);
+        self.reference.resize(n, Vector::zero());
+        let references = split_at_bounds(&mut self.reference, slab_start);
         // Each slab is searched into its own storage, kept from build to build (no allocation
         // once the run has reached its size, and no second copy of any list). A narrow slab
         // where some slot it would list does not fit is searched again, wide, and stays wide:
         // that is a periodic side's slab, whose slots across the side never fit, and searching
         // it narrow on every build would throw that search away each time. Either form lists
-        // the same slots in the same order, so the sums do not depend on it.
-        self.entries
+        // the same slots in the same order, so the sums do not depend on it. Each task checks
+        // its slab as soon as it is built (`slab_strays`), while its lists are in cache, and
+        // with no parallel pass (and join) of its own; so are its slots' reference positions
+        // written.
+        let bad = self
+            .entries
             .par_iter_mut()
             .zip(self.long.par_iter_mut())
             .zip(lengths)
-            .zip(self.slab_start.par_windows(2))
+            .zip(references)
+            .zip(slab_start.par_windows(2))
+            .enumerate()
             .with_min_len(1)
-            .for_each(|(((entries, long), lengths), bounds)| {
+            .map(|(s, ((((entries, long), lengths), references), bounds))| {
                 let slots = bounds[0]..bounds[1];
+                for (k, x) in slots.clone().zip(references) {
+                    *x = position_of(k);
+                }
                 let mut far = match std::mem::take(entries) {
                     SlabEntries::Near(mut near) => {
                         let (list, slots) = (&mut near, slots.clone());
                         if build_slab(grid, radius, position_of, list, lengths, long, slots) {
+                            let slab = Slab {
+                                first: bounds[0],
+                                lengths,
+                                long,
+                                entries: &near,
+                            };
+                            let bad = slab_strays(slab_start, s, n, wraps, slab);
                             *entries = SlabEntries::Near(near);
-                            return;
+                            return bad.then_some(s);
                         }
                         Vec::new()
                     }
@@ -301,52 +320,57 @@ impl<const D: usize> NeighbourLists<D> {
                 };
                 let fits = build_slab(grid, radius, position_of, &mut far, lengths, long, slots);
                 assert!(fits, "a slot beyond 32 bits");
+                let slab = Slab {
+                    first: bounds[0],
+                    lengths,
+                    long,
+                    entries: &far,
+                };
+                let bad = slab_strays(slab_start, s, n, wraps, slab);
                 *entries = SlabEntries::Far(far);
-            });
-        self.check_slabs(n, wraps);
-
-        self.reference.resize(n, Vector::zero());
-        self.reference
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(k, x)| *x = position_of(k));
-        self.builds += 1;
-    }
-
-    /// The property that makes the pair loop's parallel writes disjoint: slab s lists slots of
-    /// slabs s and s + 1 only (slab 0 after the last one). Checked on every build, as the
-    /// loop's safety rests on it.
-    fn check_slabs(&self, n: usize, wraps: bool) {
-        let count = self.slabs();
-        let bad = (0..count).into_par_iter().find_any(|&s| {
-            let lo = self.slab_start[s];
-            let hi = self.slab_start[(s + 2).min(count)];
-            let wrapped = if wraps && s + 1 == count {
-                self.slab_start[1]
-            } else {
-                0
-            };
-            let outside = |j: usize| !(j < n && ((lo..hi).contains(&j) || j < wrapped));
-            // The walk also checks the lengths: they cover the slab's entries exactly.
-            fn any_outside<E: Entry>(slab: Slab<'_, E>, outside: impl Fn(usize) -> bool) -> bool {
-                let mut listed = 0;
-                let bad = slab.lists().any(|list| {
-                    listed += list.entry_count();
-                    list.slots().any(&outside)
-                });
-                bad || listed != slab.entries.len()
-            }
-            match self.slab_lists(s) {
-                SlabLists::Near(slab) => any_outside(slab, outside),
-                SlabLists::Far(slab) => any_outside(slab, outside),
-            }
-        });
+                bad.then_some(s)
+            })
+            .reduce(
+                || None,
+                |a, b| match (a, b) {
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    (a, b) => a.or(b),
+                },
+            );
         assert!(
             bad.is_none(),
             "slab {bad:?} lists a slot beyond its neighbour slab"
         );
+        self.builds += 1;
     }
+}
+
+/// Whether slab s (of those `slab_start` bounds, over `n` slots) lists a slot beyond the next
+/// slab (beyond slab 0 after the last one where the last axis `wraps`), or has lengths that do
+/// not cover its entries exactly: the property that makes the pair loop's parallel writes
+/// disjoint, checked on every build, as the loop's safety rests on it.
+fn slab_strays<E: Entry>(
+    slab_start: &[usize],
+    s: usize,
+    n: usize,
+    wraps: bool,
+    slab: Slab<'_, E>,
+) -> bool {
+    let count = slab_start.len() - 1;
+    let lo = slab_start[s];
+    let hi = slab_start[(s + 2).min(count)];
+    let wrapped = if wraps && s + 1 == count {
+        slab_start[1]
+    } else {
+        0
+    };
+    let outside = |j: usize| !(j < n && ((lo..hi).contains(&j) || j < wrapped));
+    let mut listed = 0;
+    let bad = slab.lists().any(|list| {
+        listed += list.entry_count();
+        list.slots().any(outside)
+    });
+    bad || listed != slab.entries.len()
 }
 
 /// The lists of the slots `slots` of one slab into `list`, each slot's length into `lengths`
