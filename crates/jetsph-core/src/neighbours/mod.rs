@@ -173,11 +173,18 @@ impl<const D: usize> CellGrid<D> {
     /// The number of cell `c`, whose column (along axis 0) is one of `columns`.
     #[inline(always)]
     fn linear(&self, c: [usize; D]) -> usize {
+        self.across_columns(c) * self.columns + (c[0] - self.first_column)
+    }
+
+    /// Cell `c`'s place along the axes after the first: the cells of one place are a run of
+    /// `columns` in `linear`'s numbering.
+    #[inline(always)]
+    fn across_columns(&self, c: [usize; D]) -> usize {
         let mut index = 0;
         for k in (1..D).rev() {
             index = index * self.cells[k] + c[k];
         }
-        index * self.columns + (c[0] - self.first_column)
+        index
     }
 
     /// Sorts the particles into cells (a counting sort, O(N), stable).
@@ -187,47 +194,56 @@ impl<const D: usize> CellGrid<D> {
 
     /// `rebuild` for `n` particles whose positions `position_of(i)` gives.
     pub fn rebuild_with(&mut self, n: usize, position_of: impl Fn(usize) -> Vector<D> + Sync) {
-        let position_of = &position_of;
-        // The columns from the extreme positions along axis 0 (a particle's cell grows with
-        // its position); a NaN falls in column 0, and then every column is kept.
-        let (low, high, nan) = (0..n)
-            .into_par_iter()
+        // Each position is read once (a scheme's stage state costs a weighted sum of stages
+        // to make): its cell's coordinates are kept, the column apart (in `sorted`, which the
+        // sort fills only later), until the columns are known. The columns are those from
+        // the first to the last a particle is in (a particle's column grows with its position
+        // along axis 0, so these are the columns of the extreme positions); a NaN falls in
+        // column 0, and then every column is kept.
+        let mut cell_of = std::mem::take(&mut self.slot_of);
+        cell_of.resize(n, 0);
+        let mut column_of = std::mem::take(&mut self.sorted);
+        column_of.resize(n, 0);
+        let grid = &*self;
+        let (low, high, nan) = cell_of
+            .par_iter_mut()
+            .zip(column_of.par_iter_mut())
+            .enumerate()
             .with_min_len(4096)
             .fold(
-                || (f64::INFINITY, f64::NEG_INFINITY, false),
-                |(lo, hi, nan), i| {
-                    let x = position_of(i)[0];
-                    (lo.min(x), hi.max(x), nan | x.is_nan())
+                || (usize::MAX, 0, false),
+                |(lo, hi, nan), (i, (cell, column))| {
+                    let x = position_of(i);
+                    let c = grid.cell_coords(x);
+                    *cell = grid.across_columns(c) as u32;
+                    *column = c[0] as u32;
+                    (lo.min(c[0]), hi.max(c[0]), nan | x[0].is_nan())
                 },
             )
             .reduce(
-                || (f64::INFINITY, f64::NEG_INFINITY, false),
+                || (usize::MAX, 0, false),
                 |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 | b.2),
             );
-        (self.first_column, self.columns) = if n == 0 || nan || low > high {
+        (self.first_column, self.columns) = if n == 0 || nan {
             (0, self.cells[0])
         } else {
-            let column = |x: f64| {
-                let mut at = self.origin;
-                at[0] = x;
-                self.cell_coords(at)[0]
-            };
-            let first = column(low);
-            (first, column(high) + 1 - first)
+            (low, high + 1 - low)
         };
-        let mut cell_of = std::mem::take(&mut self.slot_of);
-        cell_of.resize(n, 0);
-        cell_of
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(4096)
-            .for_each(|(i, cell)| *cell = self.linear(self.cell_coords(position_of(i))) as u32);
-        self.sorted.resize(n, 0);
+        // Each cell (`linear`), and the first and last occupied.
+        let (first_column, columns) = (self.first_column, self.columns);
         let (first, last) = cell_of
-            .par_iter()
+            .par_iter_mut()
+            .zip(column_of.par_iter())
             .with_min_len(4096)
-            .fold(|| (u32::MAX, 0), |(lo, hi), &c| (lo.min(c), hi.max(c)))
+            .fold(
+                || (u32::MAX, 0),
+                |(lo, hi), (cell, &column)| {
+                    *cell = (*cell as usize * columns + (column as usize - first_column)) as u32;
+                    (lo.min(*cell), hi.max(*cell))
+                },
+            )
             .reduce(|| (u32::MAX, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+        self.sorted = column_of;
         let (first, last) = if n == 0 {
             (0, 0)
         } else {
