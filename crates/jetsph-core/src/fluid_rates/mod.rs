@@ -123,6 +123,33 @@ impl<const D: usize> StateSource<D> for StateView<'_, D> {
     }
 }
 
+/// What a caller takes of each fluid particle's rates as an evaluation's finish makes them,
+/// reduced over the particles: a scheme whose next pass would read every particle's rates
+/// again (RKF45's error estimate, after its last stage) does its part there instead, with
+/// the rates still in registers, and saves that pass and its join.
+pub trait RatesSeen: Sync {
+    /// What is found over a run of particles; `merge` must be associative and commutative,
+    /// so that the split of the particles among tasks changes nothing.
+    type Found: Copy + Send;
+    /// What is found over no particles.
+    fn none(&self) -> Self::Found;
+    /// `found`, with free fluid particle i's rates `rates` (one block: dv/dt then drho/dt, as
+    /// written out) taken in.
+    fn see(&self, i: usize, rates: f64x4, found: Self::Found) -> Self::Found;
+    fn merge(a: Self::Found, b: Self::Found) -> Self::Found;
+}
+
+/// Takes nothing (every evaluation but those that are asked for something).
+impl RatesSeen for () {
+    type Found = ();
+    #[inline(always)]
+    fn none(&self) {}
+    #[inline(always)]
+    fn see(&self, _: usize, _: f64x4, _: ()) {}
+    #[inline(always)]
+    fn merge(_: (), _: ()) {}
+}
+
 /// The largest speed, local sound speed (at least c0) and acceleration over the fluid at the
 /// state of an evaluation: what the stable time step depends on.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -279,7 +306,7 @@ impl<const D: usize> RateEvaluator<D> {
     /// Evaluates the rates at `state` and returns the bounds the time step needs; the rates
     /// stay here (`last_rates`). Nozzle particles get zero rates: their motion is prescribed.
     pub fn evaluate<S: StateSource<D>>(&mut self, state: &S) -> RateBounds {
-        self.evaluate_with(state, None)
+        self.evaluate_with(state, None, &()).0
     }
 
     /// `evaluate`, writing the rates out too, by particle: one block each, dv/dt then
@@ -291,8 +318,19 @@ impl<const D: usize> RateEvaluator<D> {
         state: &S,
         rates: &mut Vec<f64x4>,
     ) -> RateBounds {
+        self.evaluate_into_blocks_seen(state, rates, &()).0
+    }
+
+    /// `evaluate_into_blocks`, handing each fluid particle's rates to `seen` too; returns
+    /// what it found besides the bounds.
+    pub fn evaluate_into_blocks_seen<S: StateSource<D>, W: RatesSeen>(
+        &mut self,
+        state: &S,
+        rates: &mut Vec<f64x4>,
+        seen: &W,
+    ) -> (RateBounds, W::Found) {
         rates.resize(state.len(), f64x4::ZERO);
-        self.evaluate_with(state, Some(rates))
+        self.evaluate_with(state, Some(rates), seen)
     }
 
     /// `evaluate_into_blocks`, with the rates split into dv/dt and drho/dt (for callers
@@ -367,7 +405,7 @@ impl<const D: usize> RateEvaluator<D> {
                 &source,
             );
         }
-        self.found(base.role, None)
+        self.found(base.role, None, &()).0
     }
 
     /// The grid, lists and records rebuilt for `state`.
@@ -395,11 +433,12 @@ impl<const D: usize> RateEvaluator<D> {
         }
     }
 
-    fn evaluate_with<S: StateSource<D>>(
+    fn evaluate_with<S: StateSource<D>, W: RatesSeen>(
         &mut self,
         state: &S,
         out: Option<&mut [f64x4]>,
-    ) -> RateBounds {
+        seen: &W,
+    ) -> (RateBounds, W::Found) {
         let n = state.len();
         let current = self.lists.reference().len() == n && self.grid.cell_order().len() == n;
         if current && self.fills_in_pair_pass() {
@@ -416,12 +455,12 @@ impl<const D: usize> RateEvaluator<D> {
             let mut out = out;
             if !self.watched_drifted(state) {
                 let again = out.as_deref_mut();
-                if let Some(bounds) = self.rates(state.roles(), again, Some(state)) {
-                    return bounds;
+                if let Some(found) = self.rates(state.roles(), again, Some(state), seen) {
+                    return found;
                 }
             }
             self.rebuild_for(state);
-            return self.found(state.roles(), out);
+            return self.found(state.roles(), out, seen);
         }
         // The records are filled in the grid's slot order, and the same pass checks that the
         // lists still hold; when they do not, the grid and lists are rebuilt for this state
@@ -437,7 +476,7 @@ impl<const D: usize> RateEvaluator<D> {
         if !current {
             self.rebuild_for(state);
         }
-        self.found(state.roles(), out)
+        self.found(state.roles(), out, seen)
     }
 
     /// Whether the watched particle (`watch`) has moved more than half the skin since the
@@ -463,26 +502,32 @@ impl<const D: usize> RateEvaluator<D> {
     }
 
     /// `rates` at the state in the records, which are made.
-    fn found(&mut self, roles: &[Role], out: Option<&mut [f64x4]>) -> RateBounds {
-        self.rates(roles, out, None::<&StateView<'_, D>>)
+    fn found<W: RatesSeen>(
+        &mut self,
+        roles: &[Role],
+        out: Option<&mut [f64x4]>,
+        seen: &W,
+    ) -> (RateBounds, W::Found) {
+        self.rates(roles, out, None::<&StateView<'_, D>>, seen)
             .expect("a pass that does not fill the records runs to its end")
     }
 
     /// The rates at the state in the records, or with `fill` at that state, whose records the
     /// pair pass makes (`None` if the lists no longer hold for it): the pair sums, then each
     /// particle's own terms.
-    fn rates<S: StateSource<D>>(
+    fn rates<S: StateSource<D>, W: RatesSeen>(
         &mut self,
         roles: &[Role],
         out: Option<&mut [f64x4]>,
         fill: Option<&S>,
-    ) -> Option<RateBounds> {
+        seen: &W,
+    ) -> Option<(RateBounds, W::Found)> {
         let n = self.records.len() / lanes::blocks::<D>();
         self.sums.resize(n, f64x4::ZERO);
         let h = self.model.smoothing_length;
         match self.model.kernel {
-            KernelKind::CubicSpline => self.sum(CubicSpline::new(h, D), roles, out, fill),
-            KernelKind::WendlandC2 => self.sum(WendlandC2::new(h, D), roles, out, fill),
+            KernelKind::CubicSpline => self.sum(CubicSpline::new(h, D), roles, out, fill, seen),
+            KernelKind::WendlandC2 => self.sum(WendlandC2::new(h, D), roles, out, fill, seen),
         }
     }
 
@@ -492,13 +537,14 @@ impl<const D: usize> RateEvaluator<D> {
     /// in the same schedule, and this pass adds the force.
     // Never inlined: the pass shows in a profile under its own name.
     #[inline(never)]
-    fn sum<K: Kernel, S: StateSource<D>>(
+    fn sum<K: Kernel, S: StateSource<D>, W: RatesSeen>(
         &mut self,
         kernel: K,
         roles: &[Role],
         out: Option<&mut [f64x4]>,
         fill: Option<&S>,
-    ) -> Option<RateBounds> {
+        seen: &W,
+    ) -> Option<(RateBounds, W::Found)> {
         debug_assert!(fill.is_none() || self.fills_in_pair_pass());
         let surface = match (&self.model.surface_tension, &mut self.capillary) {
             (Some(tension), Some((screen, capillary))) => {
@@ -576,7 +622,7 @@ impl<const D: usize> RateEvaluator<D> {
         // SAFETY (prepare, pairs): the schedule gives each task slots that no other task of its
         // colour touches, and in the first colour, the slots of the two slabs whose records
         // its pairs read (`NeighbourLists::in_two_colours_prepared`).
-        let bounds = lists.in_two_colours_prepared(
+        let (bounds, found) = lists.in_two_colours_prepared(
             wraps,
             |slots| unsafe {
                 if let Some(state) = fill {
@@ -605,15 +651,16 @@ impl<const D: usize> RateEvaluator<D> {
                 (false, true, true, _) => pairs.slab::<false, true, true, false>(lists, s),
                 (true, true, true, _) => pairs.slab::<true, true, true, false>(lists, s),
             },
-            |slots| own.finish(slots),
-            || own.none(),
-            RateBounds::max,
+            |slots| own.finish(slots, seen),
+            || (own.none(), seen.none()),
+            |(a, x), (b, y)| (a.max(b), W::merge(x, y)),
         )?;
-        Some(RateBounds {
+        let bounds = RateBounds {
             speed: bounds.speed.sqrt(),
             sound_speed: bounds.sound_speed,
             acceleration: bounds.acceleration.sqrt(),
-        })
+        };
+        Some((bounds, found))
     }
 }
 

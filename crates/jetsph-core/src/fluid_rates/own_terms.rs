@@ -3,7 +3,7 @@
 
 use wide::f64x4;
 
-use super::{FaceScreen, FluidModel, RateBounds, SharedRecords, SharedSums};
+use super::{FaceScreen, FluidModel, RateBounds, RatesSeen, SharedRecords, SharedSums};
 use crate::continuum_surface_force::SurfaceTension;
 use crate::kernel::Kernel;
 use crate::lanes::{self, Record};
@@ -92,24 +92,29 @@ impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
 
     /// Finishes the slots of one slab, which only the calling task touches; returns the bounds
     /// over its fluid, with the speed and acceleration squared (the roots, monotonic, come once
-    /// at the end).
-    pub(super) fn finish(&self, slots: std::ops::Range<usize>) -> RateBounds {
+    /// at the end), and what `seen` found of its fluid's rates.
+    pub(super) fn finish<W: RatesSeen>(
+        &self,
+        slots: std::ops::Range<usize>,
+        seen: &W,
+    ) -> (RateBounds, W::Found) {
         // One loop with the rates written out and one without, so that the loop over the
         // slots does not test which.
         match self.out {
             // SAFETY: `order` is a permutation, so each particle is written once.
-            Some(out) => self.finish_into(slots, |i, rates| unsafe { out.write(i, rates) }),
-            None => self.finish_into(slots, |_, _| {}),
+            Some(out) => self.finish_into(slots, seen, |i, rates| unsafe { out.write(i, rates) }),
+            None => self.finish_into(slots, seen, |_, _| {}),
         }
     }
 
     /// `finish`, handing each particle's rates to `write`.
     #[inline(always)]
-    fn finish_into(
+    fn finish_into<W: RatesSeen>(
         &self,
         slots: std::ops::Range<usize>,
+        seen: &W,
         write: impl Fn(usize, f64x4),
-    ) -> RateBounds {
+    ) -> (RateBounds, W::Found) {
         let blocks = lanes::blocks::<D>();
         let order = self.grid.cell_order();
         // Locals, held in registers: read through `self`, the roles', the screen's and the
@@ -118,6 +123,7 @@ impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
         let (roles, screen, sums) = (self.roles, self.screen.view(), self.sums);
         let surface = self.capillary.is_some();
         let mut bounds = self.none();
+        let mut found = seen.none();
         let gravity = lanes::sum_block(self.model.gravity, 0.0);
         // The slab's records and order slices walked together: no bounds check per slot.
         // SAFETY: the slab's records are made, and no thread writes them meanwhile.
@@ -144,6 +150,7 @@ impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
                     sound_speed: lanes::sound_speed::<D>(record),
                     acceleration: a.norm_squared(),
                 });
+                found = seen.see(i, rates, found);
                 rates
             } else {
                 f64x4::ZERO
@@ -152,7 +159,7 @@ impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
             unsafe { sums.set(k, rates) };
             write(i, rates);
         }
-        bounds
+        (bounds, found)
     }
 
     /// The rates of the fluid in slot k, whose pair sums plus gravity are `sum`, with the

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use wide::f64x4;
 
 use super::{shortest_step, stable_time_step, state_of, Divergence, StepOutcome};
-use crate::fluid_rates::{RateEvaluator, StateSource};
+use crate::fluid_rates::{RateEvaluator, RatesSeen, StateSource};
 use crate::lanes;
 use crate::particles::{Particles, Role};
 use crate::vector::Vector;
@@ -136,7 +136,8 @@ fn check_lengths(stages: &[Stage], n: usize) {
 /// velocity `v` at the step's start.
 ///
 /// # Safety
-/// The first `count` stages hold particle i (`check_lengths` for more than i particles).
+/// There are `count` stages or more, and the first `count` hold particle i (`check_lengths`
+/// for more than i particles).
 #[inline(always)]
 unsafe fn combine<const D: usize>(
     v: Vector<D>,
@@ -147,19 +148,37 @@ unsafe fn combine<const D: usize>(
     count: usize,
     dt: f64,
 ) -> (Vector<D>, Vector<D>, f64) {
+    debug_assert!(stages.len() >= count);
+    // SAFETY: the caller's promise (no bounds check on the stages either: one a stage and a
+    // particle showed in the record fill's profile).
+    let rates = |k: usize| unsafe { *stages.get_unchecked(k).rates.get_unchecked(i) };
+    let factors = |k: usize| (f64x4::splat(weights[k]), f64x4::splat(through.1[k]));
+    weigh(v, rates, weights, through, factors, count, dt)
+}
+
+/// `combine`, with stage k's rates of the particle `rates(k)` (k below `count`), and
+/// `factors(k)` the splats of `weights[k]` and `through.1[k]`.
+#[inline(always)]
+fn weigh<const D: usize>(
+    v: Vector<D>,
+    rates: impl Fn(usize) -> f64x4,
+    weights: &[f64; 6],
+    through: &(f64, [f64; 6]),
+    factors: impl Fn(usize) -> (f64x4, f64x4),
+    count: usize,
+    dt: f64,
+) -> (Vector<D>, Vector<D>, f64) {
     // Lane by lane the products and sums of a vector and a scalar, in the same order (a
     // four-lane multiply and add round each lane as the scalar ones do; nothing is fused):
     // `weighted` holds sum_k w_k [a_k, drho_k], `through_sum` sum_k u_k a_k in its first D
     // lanes (its density lane is not read).
     let mut weighted = f64x4::ZERO;
     let mut through_sum = f64x4::ZERO;
-    for (k, stage) in stages.iter().enumerate().take(count) {
-        let (w, u) = (weights[k], through.1[k]);
+    for (k, (&w, &u)) in weights.iter().zip(&through.1).enumerate().take(count) {
         if w != 0.0 || u != 0.0 {
-            // SAFETY: the caller's promise.
-            let rates = unsafe { *stage.rates.get_unchecked(i) };
-            weighted += rates * f64x4::splat(w);
-            through_sum += rates * f64x4::splat(u);
+            let (rates, (w, u)) = (rates(k), factors(k));
+            weighted += rates * w;
+            through_sum += rates * u;
         }
     }
     let (dv, drho) = lanes::split_sums::<D>(weighted);
@@ -185,6 +204,81 @@ impl Differences {
             velocity: self.velocity.max(other.velocity),
             density: self.density.max(other.density),
         }
+    }
+}
+
+/// The error estimate, taken in the last stage's finish: once a particle's sixth rates are
+/// made, all six are known, and its differences are taken there (the same products and sums,
+/// in the same order, as `combine` over the stored stages), with that stage's rates still in
+/// registers. No pass of its own over the particles and the six stages' arrays, nor its join.
+/// `f64::max` is exact and passes a NaN over wherever it falls, so the tasks' split changes
+/// nothing.
+struct ErrorEstimate<'a, const D: usize> {
+    /// The velocities at the step's start.
+    velocity: &'a [Vector<D>],
+    /// Stages 0..5's rates.
+    stages: &'a [Stage],
+    dt: f64,
+    /// The splats of `E` and `E_THROUGH`'s weights, read from here: the finish's loop has no
+    /// registers to spare for them, and a product with a value in memory is one instruction
+    /// where a constant splat is a broadcast and a product.
+    factors: [(f64x4, f64x4); 6],
+}
+
+impl<'a, const D: usize> ErrorEstimate<'a, D> {
+    /// Checks once that the velocities and stages 0..5's rates are of one length, so that a
+    /// particle's differences cost one bounds check.
+    fn new(velocity: &'a [Vector<D>], stages: &'a [Stage], dt: f64) -> Self {
+        assert_eq!(
+            stages.len(),
+            5,
+            "the estimate takes the sixth stage as it is made"
+        );
+        check_lengths(stages, velocity.len());
+        Self {
+            velocity,
+            stages,
+            dt,
+            factors: std::array::from_fn(|k| (f64x4::splat(E[k]), f64x4::splat(E_THROUGH.1[k]))),
+        }
+    }
+}
+
+impl<const D: usize> RatesSeen for ErrorEstimate<'_, D> {
+    type Found = Differences;
+
+    fn none(&self) -> Differences {
+        Differences::default()
+    }
+
+    #[inline(always)]
+    fn see(&self, i: usize, last: f64x4, found: Differences) -> Differences {
+        assert!(
+            i < self.velocity.len(),
+            "particle {i} of {}",
+            self.velocity.len()
+        );
+        // SAFETY: i is below the length of the velocities and of every stage read (`new`).
+        let (v, stages) = (unsafe { *self.velocity.get_unchecked(i) }, self.stages);
+        let rates = |k: usize| {
+            if k == 5 {
+                last
+            } else {
+                // SAFETY: as above (k < 5).
+                unsafe { *stages.get_unchecked(k).rates.get_unchecked(i) }
+            }
+        };
+        let factors = |k: usize| self.factors[k];
+        let (dx, dv, drho) = weigh(v, rates, &E, &E_THROUGH, factors, 6, self.dt);
+        found.max(Differences {
+            position: dx.norm_squared(),
+            velocity: dv.norm_squared(),
+            density: drho.abs(),
+        })
+    }
+
+    fn merge(a: Differences, b: Differences) -> Differences {
+        a.max(b)
     }
 }
 
@@ -286,7 +380,7 @@ impl<const D: usize> Rkf45<D> {
         let collapse = shortest_step(&evaluator.model);
         let mut rejected = 0;
         loop {
-            for s in 1..6 {
+            for s in 1..5 {
                 let (done, rest) = self.stages.split_at_mut(s);
                 let stage = &mut rest[0];
                 let evaluate = [
@@ -294,37 +388,17 @@ impl<const D: usize> Rkf45<D> {
                     evaluate_stage::<D, 2>,
                     evaluate_stage::<D, 3>,
                     evaluate_stage::<D, 4>,
-                    evaluate_stage::<D, 5>,
                 ][s - 1];
                 evaluate(evaluator, particles, done, dt, stage);
                 evaluations += 1;
             }
-            let stages = &self.stages;
-            check_lengths(stages, n);
-            let p = &*particles;
-            // In tasks of 512 particles, each a plain loop (a parallel iterator item by item
-            // costs more per particle than the estimate's arithmetic); `f64::max` is exact and
-            // passes a NaN over wherever it falls, so the tasks' split changes nothing.
-            const CHUNK: usize = 512;
-            let largest = (0..n.div_ceil(CHUNK))
-                .into_par_iter()
-                .map(|chunk| {
-                    let mut largest = Differences::default();
-                    for i in chunk * CHUNK..n.min((chunk + 1) * CHUNK) {
-                        if p.role[i] == Role::Fluid {
-                            // SAFETY: i < n, the stages' length (checked above).
-                            let (dx, dv, drho) =
-                                unsafe { combine(p.velocity[i], stages, i, &E, &E_THROUGH, 6, dt) };
-                            largest = largest.max(Differences {
-                                position: dx.norm_squared(),
-                                velocity: dv.norm_squared(),
-                                density: drho.abs(),
-                            });
-                        }
-                    }
-                    largest
-                })
-                .reduce(Differences::default, Differences::max);
+            let (done, last) = self.stages.split_at_mut(5);
+            let (_, largest) = evaluator.evaluate_into_blocks_seen(
+                &StageState::<D, 5>::new(particles, done, dt),
+                &mut last[0].rates,
+                &ErrorEstimate::new(&particles.velocity, done, dt),
+            );
+            evaluations += 1;
             // The largest of |dx| dt / h over the particles is the root of the largest |dx|^2,
             // times dt, over h, to the bit: a root, a product and a quotient by positive
             // numbers are each correctly rounded, so monotonic, and a monotonic function of
@@ -334,6 +408,11 @@ impl<const D: usize> Rkf45<D> {
                 .max(largest.velocity.sqrt() * dt / c0)
                 .max(largest.density * dt / rho0);
             if error.is_finite() && error <= self.tolerance {
+                let stages = &self.stages;
+                check_lengths(stages, n);
+                // In tasks of 512 particles, each a plain loop (a parallel iterator item by
+                // item costs more per particle than the update's arithmetic).
+                const CHUNK: usize = 512;
                 let confinement = evaluator.confinement();
                 let Particles {
                     position,
