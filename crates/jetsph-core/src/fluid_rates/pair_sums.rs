@@ -179,7 +179,7 @@ pub(super) struct PairSums<'a, const D: usize, K: Kernel> {
     pub(super) capillary: Option<PairCapillary<'a>>,
 }
 
-/// What a chunk's terms need of its head (see `PairSums::pair_sums`).
+/// What a chunk's terms need of its head (see `PairSums::head`).
 struct Head<const D: usize> {
     offsets: [usize; LANES],
     bytes: [usize; LANES],
@@ -203,14 +203,62 @@ pub(super) struct PairCapillary<'a> {
     pub(super) smoothing: SharedSums,
 }
 
+/// The constants of the pair terms, made once per slab from the model (see `PairSums::lists`).
+// Made once per list before the loop ran on across lists, to keep the chunk loop's accumulators
+// in registers (made per slab, they spilled them: branch `speed28-constants-attempt`); the one
+// loop over the slab's chunks now has no list of its own to make them in, and reads them from
+// the stack as memory operands where the loop before read them from the model.
+#[derive(Clone, Copy)]
+struct Terms<'a, const D: usize, K: Kernel> {
+    /// m F(r) per pair: the mass is in the kernel.
+    kernel: K,
+    h: f64,
+    alpha: f64,
+    beta: f64,
+    eta_squared: f64,
+    nu: f64,
+    laminar_eps: f64,
+    diffusion: f64,
+    /// Below any real separation; keeps the pad lanes (r = 0) finite.
+    smallest_r2: f64,
+    /// (L, 1/L) by axis, (0, 0) for an axis that does not wrap.
+    period: [(f64, f64); D],
+    curvature: &'a [f64x4],
+    smoothing: Option<SharedSums>,
+}
+
+/// What a list's chunks need of the particle that owns it.
+#[derive(Clone, Copy)]
+struct Own<const D: usize> {
+    k: usize,
+    /// The slot its neighbours are addressed from (`List::base`), each by one byte offset
+    /// (`lanes::block_bytes`).
+    base: usize,
+    me: lanes::Record<D>,
+    /// Its record made ready for `lanes::relative_at`.
+    mine: [f64x4; 3],
+    rho_i: f64x4,
+    p_i: f64x4,
+    c_i: f64x4,
+    inverse_rho_i: f64x4,
+    my_kappa: f64,
+    my_weight: f64,
+}
+
+/// A particle's sums over its list, lane by lane.
+#[derive(Clone, Copy)]
+struct Accumulators<const D: usize> {
+    a: [f64x4; D],
+    drho: f64x4,
+    /// The curvature smoothing: sum_j V_j W_ij w_j kappa_j and sum_j V_j W_ij w_j.
+    weighted: f64x4,
+    weights: f64x4,
+}
+
 impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// The pairs listed by the slots of slab `s`.
     // One function per slab with each particle's sums inlined into its loop; never inlined
-    // itself, so that it shows in a profile. The constants of the pair terms (the kernel's, the
-    // viscosity's, their splats) are still read from the model and made for each particle
-    // (about twenty instructions a particle): made once per slab, they stayed in registers
-    // through the chunk loop, which then spilled its accumulators and ran 3% more instructions
-    // in all on the 2D dam break (branch `speed28-constants-attempt`).
+    // itself, so that it shows in a profile.
     #[inline(never)]
     pub(super) fn slab<
         const PERIODIC: bool,
@@ -224,33 +272,35 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     ) {
         match lists.slab_lists(s) {
             SlabLists::Near(slab) => {
-                for list in slab.lists() {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(list);
-                }
+                self.lists::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(slab.lists());
             }
             SlabLists::Far(slab) => {
-                for list in slab.lists() {
-                    self.pair_sums::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(list);
-                }
+                self.lists::<PERIODIC, EXTRAS, SURFACE, LINEAR, _>(slab.lists());
             }
         }
     }
 
-    /// The terms of eqs. (1) and (3) for slot k and each slot it lists, `LANES` at a time,
-    /// added to both. `PERIODIC` folds separations to their nearest image; `EXTRAS` adds the
-    /// laminar term and density diffusion (each with a zero coefficient when the case leaves it
-    /// out); `SURFACE` the smoothing of the interface curvature for the surface force (see
-    /// `continuum_surface_force`); `LINEAR` says that beta is zero (the artificial viscosity is
-    /// then linear in mu), where the loop would otherwise test it once per four pairs (five
-    /// instructions of about 120, which the optimiser did not hoist). Each is a separate
-    /// instance, so that the common case carries none of them.
+    /// The terms of eqs. (1) and (3) for each of `lists`' slots k and each slot it lists,
+    /// `LANES` at a time, added to both. `PERIODIC` folds separations to their nearest image;
+    /// `EXTRAS` adds the laminar term and density diffusion (each with a zero coefficient when
+    /// the case leaves it out); `SURFACE` the smoothing of the interface curvature for the
+    /// surface force (see `continuum_surface_force`); `LINEAR` says that beta is zero (the
+    /// artificial viscosity is then linear in mu), where the loop would otherwise test it once
+    /// per four pairs (five instructions of about 120, which the optimiser did not hoist). Each
+    /// is a separate instance, so that the common case carries none of them.
     ///
-    /// One division serves the pair: 1 / (r (r^2 + eta^2) (rho_i + rho_j)) gives both 1/r for
-    /// the kernel and the artificial viscosity's 1 / ((r^2 + eta^2) rho_mean), and the viscosity
-    /// is selected, not branched on: whether a pair approaches is a coin toss in a moving flow
-    /// (whether beta is zero is the same for every pair, and costs no misprediction).
+    /// Software pipelined: each chunk's head (`head`: its records, r and the shared division,
+    /// the long chain of latencies the rest waits on) is issued before the terms of the chunk
+    /// before it (`tail`), so that its square root and division run while those wait on the
+    /// last ones (on the 2D dam break a quarter of the loop's samples sat just after them).
+    /// The pipeline runs on from one list into the next: a 2D list is only three or four
+    /// chunks long, so its first chunk would otherwise overlap nothing. The terms of every
+    /// chunk, and each particle's own sums after its last, are still added in list order, and
+    /// the heads only read records, which no thread writes meanwhile: every sum is the same,
+    /// bit for bit.
     #[inline(always)]
-    fn pair_sums<
+    fn lists<
+        'l,
         const PERIODIC: bool,
         const EXTRAS: bool,
         const SURFACE: bool,
@@ -258,233 +308,335 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         E: Entry,
     >(
         &self,
-        list: List<'_, E>,
+        mut lists: impl Iterator<Item = List<'l, E>>,
     ) {
-        let k = list.owner();
+        let terms = self.terms::<PERIODIC, SURFACE, LINEAR>();
+        let zero = Accumulators {
+            a: [f64x4::ZERO; D],
+            drho: f64x4::ZERO,
+            weighted: f64x4::ZERO,
+            weights: f64x4::ZERO,
+        };
+        let Some((mut ahead, mut chunks, first)) = self.next_list::<SURFACE, E>(&terms, &mut lists)
+        else {
+            return;
+        };
+        // One loop over the slab's chunks, list after list, with the head of the next chunk
+        // issued before the terms of this one: `ahead` is the particle of the next chunk,
+        // `behind` that of this one and `sums` its sums so far.
+        let mut current = self.head::<PERIODIC, EXTRAS, SURFACE>(&terms, &ahead, first);
+        let mut behind = ahead;
+        let mut sums = zero;
+        loop {
+            let offsets = match chunks.next() {
+                Some(offsets) => offsets,
+                None => match self.next_list::<SURFACE, E>(&terms, &mut lists) {
+                    Some((own, rest, first)) => {
+                        (ahead, chunks) = (own, rest);
+                        first
+                    }
+                    None => break,
+                },
+            };
+            let next = self.head::<PERIODIC, EXTRAS, SURFACE>(&terms, &ahead, offsets);
+            self.tail::<EXTRAS, SURFACE, LINEAR>(&terms, &behind, &mut sums, current);
+            if ahead.k != behind.k {
+                self.finish::<SURFACE>(&terms, &behind, &sums);
+                (behind, sums) = (ahead, zero);
+            }
+            current = next;
+        }
+        self.tail::<EXTRAS, SURFACE, LINEAR>(&terms, &behind, &mut sums, current);
+        self.finish::<SURFACE>(&terms, &behind, &sums);
+    }
+
+    /// The next of `lists` with a chunk: its particle, its first chunk and the rest, past those
+    /// with none. An empty list adds exactly nothing to its slot's sums (+0.0 to a sum that
+    /// began at +0.0, and so can never be -0.0), so those are left out.
+    #[inline(always)]
+    fn next_list<'l, const SURFACE: bool, E: Entry>(
+        &self,
+        terms: &Terms<'_, D, K>,
+        lists: &mut impl Iterator<Item = List<'l, E>>,
+    ) -> Option<(
+        Own<D>,
+        impl Iterator<Item = [usize; LANES]> + 'l,
+        [usize; LANES],
+    )> {
+        for list in lists {
+            let mut chunks = list.offset_chunks();
+            if let Some(first) = chunks.next() {
+                return Some((self.own::<SURFACE, E>(terms, &list), chunks, first));
+            }
+        }
+        None
+    }
+
+    /// The constants of the pair terms.
+    #[inline(always)]
+    fn terms<const PERIODIC: bool, const SURFACE: bool, const LINEAR: bool>(
+        &self,
+    ) -> Terms<'_, D, K> {
         let model = self.model;
         debug_assert!(!LINEAR || model.beta == 0.0, "a linear viscosity with beta");
-        // m F(r) per pair: the mass is in the kernel.
-        let kernel = self.kernel.scaled(model.mass);
-        let records = self.records;
         let h = model.smoothing_length;
-        let (alpha, beta, eta_squared, nu) = (
-            model.alpha,
-            model.beta,
-            model.eta_squared,
-            model.kinematic_viscosity,
-        );
-        let laminar_eps = 0.01 * h * h;
-        let diffusion = model
-            .delta
-            .map_or(0.0, |delta| delta * h * model.eos.sound_speed);
-        // Below any real separation; keeps the pad lanes (r = 0) finite.
-        let smallest_r2 = 1e-24 * h * h;
         let mut period = [(0.0, 0.0); D];
         if PERIODIC {
             for (axis, p) in period.iter_mut().enumerate() {
                 *p = self.grid.period(axis).map_or((0.0, 0.0), |l| (l, 1.0 / l));
             }
         }
-        // SAFETY: slot k is in this slab, whose records no thread writes meanwhile.
-        let my_record = unsafe { records.slot(k) };
-        let me = lanes::unpack::<D>(my_record);
-        let mine = lanes::relative_blocks::<D>(my_record);
-
-        let splat = f64x4::splat;
-        let (rho_i, p_i, c_i, inverse_rho_i) = (
-            splat(me.density),
-            splat(me.pressure_term),
-            splat(me.sound_speed),
-            splat(me.inverse_density),
-        );
-        let mut sum_a = [f64x4::ZERO; D];
-        let mut sum_drho = f64x4::ZERO;
-        // The curvature smoothing: sum_j V_j W_ij w_j kappa_j and sum_j V_j W_ij w_j.
         let (curvature, smoothing) = match &self.capillary {
             Some(c) if SURFACE => (c.curvature, Some(c.smoothing)),
             _ => (&[][..], None),
         };
+        Terms {
+            kernel: self.kernel.scaled(model.mass),
+            h,
+            alpha: model.alpha,
+            beta: model.beta,
+            eta_squared: model.eta_squared,
+            nu: model.kinematic_viscosity,
+            laminar_eps: 0.01 * h * h,
+            diffusion: model
+                .delta
+                .map_or(0.0, |delta| delta * h * model.eos.sound_speed),
+            smallest_r2: 1e-24 * h * h,
+            period,
+            curvature,
+            smoothing,
+        }
+    }
+
+    /// What `list`'s chunks need of its particle.
+    #[inline(always)]
+    fn own<const SURFACE: bool, E: Entry>(
+        &self,
+        terms: &Terms<'_, D, K>,
+        list: &List<'_, E>,
+    ) -> Own<D> {
+        let k = list.owner();
+        // SAFETY: slot k is in this slab, whose records no thread writes meanwhile.
+        let my_record = unsafe { self.records.slot(k) };
+        let me = lanes::unpack::<D>(my_record);
+        let splat = f64x4::splat;
         let [my_kappa, my_weight, _, _] = if SURFACE {
-            curvature[k].to_array()
+            terms.curvature[k].to_array()
         } else {
             [0.0; 4]
         };
-        let (mut weighted, mut weights) = (f64x4::ZERO, f64x4::ZERO);
-        // The neighbours' records and sums are addressed from the list's base, each by one
-        // byte offset (`lanes::block_bytes`).
-        let base = list.base();
-        // The head of a chunk: its records, separations, r and the shared division, the long
-        // chain of latencies (two loads, the square root, the division) that the rest waits on.
-        let head = |offsets: [usize; LANES]| {
-            let bytes = offsets.map(lanes::block_bytes);
-            let mut r_ji = [f64x4::ZERO; D];
-            let mut v_ji = [f64x4::ZERO; D];
-            // The laminar term, density diffusion and the curvature smoothing read the
-            // neighbour's own density and 1/rho; the rest only its differences from the
-            // particle and the sums, which one subtraction a block gives (`lanes::relative_at`;
-            // `other` then holds those).
-            let (other, rho_sum, p_sum, c_sum) = if EXTRAS || SURFACE {
-                // SAFETY: every listed slot is below the particle count and in this slab or
-                // the next (checked when the lists are built), whose records are made and which
-                // no thread writes meanwhile.
-                let other = unsafe { records.gather_at(base, bytes) };
-                // r_ji = -r_ij and v_ji = -v_ij, each exactly (rounding to nearest is
-                // symmetric, and so is the periodic fold): the neighbour's lanes minus the
-                // particle's splat. Their products are those of r_ij and v_ij, bit for bit.
-                for k in 0..D {
-                    r_ji[k] = other.position[k] - splat(me.position[k]);
-                    v_ji[k] = other.velocity[k] - splat(me.velocity[k]);
-                }
-                // Sums, not means: the halves are in the constants.
-                let rho_sum = rho_i + other.density;
-                (
-                    other,
-                    rho_sum,
-                    p_i + other.pressure_term,
-                    c_i + other.sound_speed,
-                )
-            } else {
-                // SAFETY: as above.
-                let relative = unsafe { records.relative_at(base, bytes, &mine) };
-                r_ji = relative.position;
-                v_ji = relative.velocity;
-                (
-                    relative,
-                    relative.density,
-                    relative.pressure_term,
-                    relative.sound_speed,
-                )
-            };
-            if PERIODIC {
-                for (k, p) in period.iter().enumerate() {
-                    if p.0 > 0.0 {
-                        r_ji[k] -= splat(p.0) * (r_ji[k] * splat(p.1)).round();
-                    }
-                }
-            }
-            let mut r2 = r_ji[0] * r_ji[0];
-            let mut v_dot_r = v_ji[0] * r_ji[0];
-            for k in 1..D {
-                r2 = r_ji[k].mul_add(r_ji[k], r2);
-                v_dot_r = v_ji[k].mul_add(r_ji[k], v_dot_r);
-            }
-            let r2 = r2.fast_max(splat(smallest_r2));
-            let r = r2.sqrt();
-            let softened_sum = (r2 + splat(eta_squared)) * rho_sum;
-            let shared = splat(1.0) / (r * softened_sum);
-            Head {
-                offsets,
-                bytes,
-                other,
-                r_ji,
-                v_ji,
-                v_dot_r,
-                r2,
-                r,
-                rho_sum,
-                p_sum,
-                c_sum,
-                softened_sum,
-                shared,
-            }
-        };
-        // The terms of a chunk from its head, added to both particles of each pair.
-        let mut tail = |chunk: Head<D>| {
-            let Head {
-                offsets,
-                bytes,
-                other,
-                r_ji,
-                v_ji,
-                v_dot_r,
-                r2,
-                r,
-                rho_sum,
-                p_sum,
-                c_sum,
-                softened_sum,
-                shared,
-            } = chunk;
-            // m F(r), zero beyond the support (the list's skin): the pair then adds nothing.
-            let f = kernel.gradient_factors(r, shared * softened_sum);
-            // Monaghan's Pi_ij for approaching pairs, mu = h v.r / (r^2 + eta^2):
-            // (beta mu - alpha c_mean) mu / rho_mean, with mu_over_rho = mu / rho_mean.
-            let mu_over_rho = splat(2.0 * h) * v_dot_r * (shared * r);
-            let viscosity = if LINEAR || beta == 0.0 {
-                splat(-0.5 * alpha) * c_sum * mu_over_rho
-            } else {
-                (splat(0.5 * beta) * rho_sum).mul_add(mu_over_rho, splat(-0.5 * alpha) * c_sum)
-                    * mu_over_rho
-            };
-            let approaching = v_dot_r.simd_lt(f64x4::ZERO);
-            let momentum = p_sum + (viscosity & approaching);
-            // -(momentum F), exactly: times r_ji, it gives r_ij momentum F bit for bit.
-            let pull = -(momentum * f);
-            let continuity = v_dot_r * f;
-            // What the pair adds to i is subtracted from j (momentum), or added to it
-            // (continuity).
-            let mut a_j = [f64x4::ZERO; D];
-            for k in 0..D {
-                a_j[k] = r_ji[k] * pull;
-                sum_a[k] -= a_j[k];
-            }
-            let mut drho_j = continuity;
-            sum_drho += continuity;
-            if EXTRAS {
-                let laminar = splat(nu) * (inverse_rho_i + other.inverse_density) * (r2 * f)
-                    / (r2 + splat(laminar_eps));
-                for k in 0..D {
-                    // v_ji laminar, the negated term: subtracted from i, added to j.
-                    let term = v_ji[k] * laminar;
-                    sum_a[k] -= term;
-                    a_j[k] += term;
-                }
-                // m (rho_j - rho_i) F r^2 / (r^2 + eta^2), the last factor from the shared
-                // division.
-                let psi = splat(-2.0 * diffusion)
-                    * (other.density - rho_i)
-                    * f
-                    * r2
-                    * (shared * r * rho_sum);
-                sum_drho += psi * other.inverse_density;
-                drho_j -= psi * inverse_rho_i;
-            }
-            let by_lane = lanes::sums_by_lane(a_j, drho_j);
-            for lane in 0..LANES {
-                // SAFETY: slot j[lane] is in this slab or the next (`NeighbourLists`), which no
-                // other thread of this colour touches.
-                unsafe { self.sums.add_at(base, bytes[lane], by_lane[lane]) };
-            }
-            if let (true, Some(smoothing)) = (SURFACE, smoothing) {
-                let j = offsets.map(|o| base + o);
-                let theirs = gather_rows(curvature, j);
-                let w = unless_self(kernel.values(r), k, j);
-                let to_i = w * other.inverse_density * theirs[1];
-                weighted = to_i.mul_add(theirs[0], weighted);
-                weights += to_i;
-                let to_j = w * inverse_rho_i * splat(my_weight);
-                let rows = [to_j * splat(my_kappa), to_j, f64x4::ZERO, f64x4::ZERO];
-                let by_lane = lanes::transpose(rows);
-                for lane in 0..LANES {
-                    // SAFETY: as above.
-                    unsafe { smoothing.add(j[lane], by_lane[lane]) };
-                }
-            }
-        };
-        // Software pipelined: the next chunk's head is issued before this chunk's terms, so
-        // that its square root and division run while these wait on the last ones (on the 2D
-        // dam break a quarter of the loop's samples sat just after them). Each chunk's terms
-        // are still added in list order, so every sum is the same, bit for bit.
-        let mut chunks = list.offset_chunks();
-        if let Some(first) = chunks.next() {
-            let mut current = head(first);
-            for offsets in chunks {
-                let next = head(offsets);
-                tail(current);
-                current = next;
-            }
-            tail(current);
+        Own {
+            k,
+            base: list.base(),
+            me,
+            mine: lanes::relative_blocks::<D>(my_record),
+            rho_i: splat(me.density),
+            p_i: splat(me.pressure_term),
+            c_i: splat(me.sound_speed),
+            inverse_rho_i: splat(me.inverse_density),
+            my_kappa,
+            my_weight,
         }
+    }
+
+    /// The head of a chunk: its records, separations, r and the shared division, the long
+    /// chain of latencies (two loads, the square root, the division) that the rest waits on.
+    ///
+    /// One division serves the pair: 1 / (r (r^2 + eta^2) (rho_i + rho_j)) gives both 1/r for
+    /// the kernel and the artificial viscosity's 1 / ((r^2 + eta^2) rho_mean).
+    #[inline(always)]
+    fn head<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool>(
+        &self,
+        terms: &Terms<'_, D, K>,
+        own: &Own<D>,
+        offsets: [usize; LANES],
+    ) -> Head<D> {
+        let splat = f64x4::splat;
+        let records = self.records;
+        let (base, me) = (own.base, &own.me);
+        let bytes = offsets.map(lanes::block_bytes);
+        let mut r_ji = [f64x4::ZERO; D];
+        let mut v_ji = [f64x4::ZERO; D];
+        // The laminar term, density diffusion and the curvature smoothing read the
+        // neighbour's own density and 1/rho; the rest only its differences from the
+        // particle and the sums, which one subtraction a block gives (`lanes::relative_at`;
+        // `other` then holds those).
+        let (other, rho_sum, p_sum, c_sum) = if EXTRAS || SURFACE {
+            // SAFETY: every listed slot is below the particle count and in this slab or
+            // the next (checked when the lists are built), whose records are made and which
+            // no thread writes meanwhile.
+            let other = unsafe { records.gather_at(base, bytes) };
+            // r_ji = -r_ij and v_ji = -v_ij, each exactly (rounding to nearest is
+            // symmetric, and so is the periodic fold): the neighbour's lanes minus the
+            // particle's splat. Their products are those of r_ij and v_ij, bit for bit.
+            for k in 0..D {
+                r_ji[k] = other.position[k] - splat(me.position[k]);
+                v_ji[k] = other.velocity[k] - splat(me.velocity[k]);
+            }
+            // Sums, not means: the halves are in the constants.
+            let rho_sum = own.rho_i + other.density;
+            (
+                other,
+                rho_sum,
+                own.p_i + other.pressure_term,
+                own.c_i + other.sound_speed,
+            )
+        } else {
+            // SAFETY: as above.
+            let relative = unsafe { records.relative_at(base, bytes, &own.mine) };
+            r_ji = relative.position;
+            v_ji = relative.velocity;
+            (
+                relative,
+                relative.density,
+                relative.pressure_term,
+                relative.sound_speed,
+            )
+        };
+        if PERIODIC {
+            for (k, p) in terms.period.iter().enumerate() {
+                if p.0 > 0.0 {
+                    r_ji[k] -= splat(p.0) * (r_ji[k] * splat(p.1)).round();
+                }
+            }
+        }
+        let mut r2 = r_ji[0] * r_ji[0];
+        let mut v_dot_r = v_ji[0] * r_ji[0];
+        for k in 1..D {
+            r2 = r_ji[k].mul_add(r_ji[k], r2);
+            v_dot_r = v_ji[k].mul_add(r_ji[k], v_dot_r);
+        }
+        let r2 = r2.fast_max(splat(terms.smallest_r2));
+        let r = r2.sqrt();
+        let softened_sum = (r2 + splat(terms.eta_squared)) * rho_sum;
+        let shared = splat(1.0) / (r * softened_sum);
+        Head {
+            offsets,
+            bytes,
+            other,
+            r_ji,
+            v_ji,
+            v_dot_r,
+            r2,
+            r,
+            rho_sum,
+            p_sum,
+            c_sum,
+            softened_sum,
+            shared,
+        }
+    }
+
+    /// The terms of a chunk from its head, added to both particles of each pair: to `sums` for
+    /// the list's particle, to their slots for the neighbours.
+    ///
+    /// The viscosity is selected, not branched on: whether a pair approaches is a coin toss in
+    /// a moving flow (whether beta is zero is the same for every pair, and costs no
+    /// misprediction).
+    #[inline(always)]
+    fn tail<const EXTRAS: bool, const SURFACE: bool, const LINEAR: bool>(
+        &self,
+        terms: &Terms<'_, D, K>,
+        own: &Own<D>,
+        sums: &mut Accumulators<D>,
+        chunk: Head<D>,
+    ) {
+        let splat = f64x4::splat;
+        let Terms {
+            kernel, h, alpha, ..
+        } = *terms;
+        let (base, rho_i, inverse_rho_i) = (own.base, own.rho_i, own.inverse_rho_i);
+        let Head {
+            offsets,
+            bytes,
+            other,
+            r_ji,
+            v_ji,
+            v_dot_r,
+            r2,
+            r,
+            rho_sum,
+            p_sum,
+            c_sum,
+            softened_sum,
+            shared,
+        } = chunk;
+        // m F(r), zero beyond the support (the list's skin): the pair then adds nothing.
+        let f = kernel.gradient_factors(r, shared * softened_sum);
+        // Monaghan's Pi_ij for approaching pairs, mu = h v.r / (r^2 + eta^2):
+        // (beta mu - alpha c_mean) mu / rho_mean, with mu_over_rho = mu / rho_mean.
+        let mu_over_rho = splat(2.0 * h) * v_dot_r * (shared * r);
+        let viscosity = if LINEAR || terms.beta == 0.0 {
+            splat(-0.5 * alpha) * c_sum * mu_over_rho
+        } else {
+            (splat(0.5 * terms.beta) * rho_sum).mul_add(mu_over_rho, splat(-0.5 * alpha) * c_sum)
+                * mu_over_rho
+        };
+        let approaching = v_dot_r.simd_lt(f64x4::ZERO);
+        let momentum = p_sum + (viscosity & approaching);
+        // -(momentum F), exactly: times r_ji, it gives r_ij momentum F bit for bit.
+        let pull = -(momentum * f);
+        let continuity = v_dot_r * f;
+        // What the pair adds to i is subtracted from j (momentum), or added to it
+        // (continuity).
+        let mut a_j = [f64x4::ZERO; D];
+        for k in 0..D {
+            a_j[k] = r_ji[k] * pull;
+            sums.a[k] -= a_j[k];
+        }
+        let mut drho_j = continuity;
+        sums.drho += continuity;
+        if EXTRAS {
+            let laminar = splat(terms.nu) * (inverse_rho_i + other.inverse_density) * (r2 * f)
+                / (r2 + splat(terms.laminar_eps));
+            for k in 0..D {
+                // v_ji laminar, the negated term: subtracted from i, added to j.
+                let term = v_ji[k] * laminar;
+                sums.a[k] -= term;
+                a_j[k] += term;
+            }
+            // m (rho_j - rho_i) F r^2 / (r^2 + eta^2), the last factor from the shared
+            // division.
+            let psi = splat(-2.0 * terms.diffusion)
+                * (other.density - rho_i)
+                * f
+                * r2
+                * (shared * r * rho_sum);
+            sums.drho += psi * other.inverse_density;
+            drho_j -= psi * inverse_rho_i;
+        }
+        let by_lane = lanes::sums_by_lane(a_j, drho_j);
+        for lane in 0..LANES {
+            // SAFETY: slot j[lane] is in this slab or the next (`NeighbourLists`), which no
+            // other thread of this colour touches.
+            unsafe { self.sums.add_at(base, bytes[lane], by_lane[lane]) };
+        }
+        if let (true, Some(smoothing)) = (SURFACE, terms.smoothing) {
+            let curvature = terms.curvature;
+            let j = offsets.map(|o| base + o);
+            let theirs = gather_rows(curvature, j);
+            let w = unless_self(kernel.values(r), own.k, j);
+            let to_i = w * other.inverse_density * theirs[1];
+            sums.weighted = to_i.mul_add(theirs[0], sums.weighted);
+            sums.weights += to_i;
+            let to_j = w * inverse_rho_i * splat(own.my_weight);
+            let rows = [to_j * splat(own.my_kappa), to_j, f64x4::ZERO, f64x4::ZERO];
+            let by_lane = lanes::transpose(rows);
+            for lane in 0..LANES {
+                // SAFETY: as above.
+                unsafe { smoothing.add(j[lane], by_lane[lane]) };
+            }
+        }
+    }
+
+    /// Adds a particle's sums over its list, once its last chunk's terms are in, to its slot.
+    #[inline(always)]
+    fn finish<const SURFACE: bool>(
+        &self,
+        terms: &Terms<'_, D, K>,
+        own: &Own<D>,
+        sums: &Accumulators<D>,
+    ) {
         // Lanes summed in a fixed order, the same on every target.
         let total = |lanes: f64x4| {
             let l = lanes.to_array();
@@ -492,14 +644,14 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         };
         let mut a = Vector::<D>::zero();
         for k in 0..D {
-            a[k] = total(sum_a[k]);
+            a[k] = total(sums.a[k]);
         }
         // SAFETY: slot k is in this slab.
-        unsafe { self.sums.add(k, lanes::sum_block(a, total(sum_drho))) };
-        if let (true, Some(smoothing)) = (SURFACE, smoothing) {
-            let own = f64x4::new([total(weighted), total(weights), 0.0, 0.0]);
+        unsafe { self.sums.add(own.k, lanes::sum_block(a, total(sums.drho))) };
+        if let (true, Some(smoothing)) = (SURFACE, terms.smoothing) {
+            let own_sums = f64x4::new([total(sums.weighted), total(sums.weights), 0.0, 0.0]);
             // SAFETY: slot k is in this slab.
-            unsafe { smoothing.add(k, own) };
+            unsafe { smoothing.add(own.k, own_sums) };
         }
     }
 }
