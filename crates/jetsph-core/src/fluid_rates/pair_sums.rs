@@ -298,6 +298,13 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// chunk, and each particle's own sums after its last, are still added in list order, and
     /// the heads only read records, which no thread writes meanwhile: every sum is the same,
     /// bit for bit.
+    // Measured against the pipeline that stopped at each list's end (stop 31, one thread, user
+    // seconds): the 2D dam break 5.1 -> 4.6 s and the plane jet's first 0.1 s 3.93 -> 3.62 s,
+    // with 4% and 3% more instructions; the 3D dam break, whose lists are about ten chunks
+    // long, 3.4 -> 3.5 s with 11% more (the list change spills the particle's record blocks
+    // and sums). The same loop in 3D kept per list ran 10% slower still, and even the old
+    // loop's very instructions, rebuilt beside the 2D change, ran 4% slower: the 3D figures
+    // move with the code's layout by that much.
     #[inline(always)]
     fn lists<
         'l,
