@@ -231,8 +231,8 @@ pub(super) fn rebuild<const D: usize, S: StateSource<D>>(
     fill(records, grid.cell_order(), None, eos, state);
     let blocks = lanes::blocks::<D>();
     // The slice and the block count held in the closure itself (`move`), not behind a
-    // reference to the vector and to a local: the search's loop, which writes each candidate
-    // through a pointer, read both again from memory for every candidate.
+    // reference to the vector and to a local, which the loop of the lists' copy of the
+    // positions (`NeighbourLists::build`) would read again from memory for every slot.
     let records: &[f64x4] = records;
     lists.build(grid, move |k| lanes::position::<D>(&records[blocks * k..]));
 }

@@ -185,6 +185,12 @@ impl<'a, E: Entry> List<'a, E> {
         self.entries.iter().map(move |e| e.slot(owner))
     }
 
+    /// The entries themselves, padding included (for the build's check).
+    #[inline(always)]
+    pub(super) fn entries(&self) -> &'a [E] {
+        self.entries
+    }
+
     /// How many entries the list holds, padding included.
     pub fn entry_count(&self) -> usize {
         self.entries.len()

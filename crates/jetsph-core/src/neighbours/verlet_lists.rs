@@ -272,45 +272,44 @@ impl<const D: usize> NeighbourLists<D> {
         self.lengths.resize(n, 0);
 
         let radius = self.radius;
-        let position_of = &position_of;
         let slab_start = &self.slab_start;
         let lengths = split_at_bounds(&mut self.lengths, slab_start);
+        // The slots' reference positions first, in a pass of their own: the search reads
+        // them, contiguous in slot order (16 bytes a slot in 2D, 24 in 3D, where the records
+        // a rebuild reads them from take 64 and 96), each row of candidates one slice with one
+        // bounds check, and with no call through `position_of` per candidate.
+        const CHUNK: usize = 4096;
         self.reference.resize(n, Vector::zero());
-        let references = split_at_bounds(&mut self.reference, slab_start);
-        // Each slab is searched into its own storage, kept from build to build (no allocation
-        // once the run has reached its size, and no second copy of any list). A narrow slab
-        // where some slot it would list does not fit is searched again, wide, and stays wide:
-        // that is a periodic side's slab, whose slots across the side never fit, and searching
-        // it narrow on every build would throw that search away each time. Either form lists
-        // the same slots in the same order, so the sums do not depend on it. Each task checks
-        // its slab as soon as it is built (`slab_strays`), while its lists are in cache, and
-        // with no parallel pass (and join) of its own; so are its slots' reference positions
-        // written.
+        self.reference
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(chunk, xs)| {
+                for (k, x) in (chunk * CHUNK..).zip(xs) {
+                    *x = position_of(k);
+                }
+            });
+        let positions = &self.reference[..];
         let bad = self
             .entries
             .par_iter_mut()
             .zip(self.long.par_iter_mut())
             .zip(lengths)
-            .zip(references)
             .zip(slab_start.par_windows(2))
             .enumerate()
             .with_min_len(1)
-            .map(|(s, ((((entries, long), lengths), references), bounds))| {
+            .map(|(s, (((entries, long), lengths), bounds))| {
                 let slots = bounds[0]..bounds[1];
-                for (k, x) in slots.clone().zip(references) {
-                    *x = position_of(k);
-                }
                 let mut far = match std::mem::take(entries) {
                     SlabEntries::Near(mut near) => {
                         let (list, slots) = (&mut near, slots.clone());
-                        if build_slab(grid, radius, position_of, list, lengths, long, slots) {
+                        if build_slab(grid, radius, positions, list, lengths, long, slots) {
                             let slab = Slab {
                                 first: bounds[0],
                                 lengths,
                                 long,
                                 entries: &near,
                             };
-                            let bad = slab_strays(slab_start, s, n, wraps, slab);
+                            let bad = near_slab_strays(slab_start, s, n, wraps, slab);
                             *entries = SlabEntries::Near(near);
                             return bad.then_some(s);
                         }
@@ -318,7 +317,7 @@ impl<const D: usize> NeighbourLists<D> {
                     }
                     SlabEntries::Far(far) => far,
                 };
-                let fits = build_slab(grid, radius, position_of, &mut far, lengths, long, slots);
+                let fits = build_slab(grid, radius, positions, &mut far, lengths, long, slots);
                 assert!(fits, "a slot beyond 32 bits");
                 let slab = Slab {
                     first: bounds[0],
@@ -373,15 +372,49 @@ fn slab_strays<E: Entry>(
     bad || listed != slab.entries.len()
 }
 
+/// `slab_strays` for a slab of 16-bit entries, list by list rather than entry by entry: each
+/// such entry is its slot's distance ahead of the slot that lists it, so a list lists no slot
+/// before its owner (which is in slab s), and lists none beyond the slots allowed if its
+/// largest entry does not reach past them. The largest of a list's entries is one fold over
+/// them, which the compiler vectorizes, where the test entry by entry took a dozen
+/// instructions each (3.5 % of the developed 2D flow's instructions).
+fn near_slab_strays(
+    slab_start: &[usize],
+    s: usize,
+    n: usize,
+    wraps: bool,
+    slab: Slab<'_, u16>,
+) -> bool {
+    let count = slab_start.len() - 1;
+    let hi = slab_start[(s + 2).min(count)];
+    let wrapped = if wraps && s + 1 == count {
+        slab_start[1]
+    } else {
+        0
+    };
+    // Of the slots from slab s's first on, those `slab_strays` admits: before the end of slab
+    // s + 1, or of slab 0 after the last slab where the axis wraps, and below n.
+    let limit = n.min(hi.max(wrapped));
+    let mut listed = 0;
+    let bad = slab.lists().any(|list| {
+        let entries = list.entries();
+        listed += entries.len();
+        let farthest = entries.iter().fold(0, |a, &e| a.max(e));
+        !entries.is_empty() && list.owner() + farthest as usize >= limit
+    });
+    bad || listed != slab.entries.len()
+}
+
 /// The lists of the slots `slots` of one slab into `list`, each slot's length into `lengths`
-/// and those of `LONG` chunks or more into `long` (see `Slab`); false, with the lists
-/// unfinished, as soon as a candidate cannot be an entry of type `E`.
+/// and those of `LONG` chunks or more into `long` (see `Slab`), every slot's position in
+/// `positions` (by slot); false, with the lists unfinished, as soon as a candidate cannot be
+/// an entry of type `E`.
 // Never inlined: the search shows in a profile under its own name.
 #[inline(never)]
 fn build_slab<const D: usize, E: Entry>(
     grid: &CellGrid<D>,
     radius: f64,
-    position_of: &(impl Fn(usize) -> Vector<D> + Sync),
+    positions: &[Vector<D>],
     list: &mut Vec<E>,
     lengths: &mut [u8],
     long: &mut Vec<u32>,
@@ -399,7 +432,7 @@ fn build_slab<const D: usize, E: Entry>(
     let mut rows: Vec<(std::ops::Range<usize>, Vector<D>, bool)> = Vec::new();
     for (length, k) in lengths.iter_mut().zip(slots) {
         let start = list.len();
-        let x_k = position_of(k);
+        let x_k = positions[k];
         if k >= cell_end {
             let home = grid.cell_coords(x_k);
             cell_end = grid.start(grid.linear(home) + 1);
@@ -428,11 +461,11 @@ fn build_slab<const D: usize, E: Entry>(
             }
             let spare = &mut list.spare_capacity_mut()[..candidates.len()];
             let mut found = 0;
-            for m in candidates {
+            for (m, x_m) in candidates.clone().zip(&positions[candidates]) {
                 // SAFETY: `found` counts the candidates before this one that passed, so it is
                 // below their count, `spare`'s length.
                 unsafe { spare.get_unchecked_mut(found) }.write(E::of(m, k));
-                found += ((x_shifted - position_of(m)).norm_squared() < radius_squared) as usize;
+                found += ((x_shifted - *x_m).norm_squared() < radius_squared) as usize;
             }
             // SAFETY: the first `found` spare entries were written just above.
             unsafe { list.set_len(list.len() + found) };

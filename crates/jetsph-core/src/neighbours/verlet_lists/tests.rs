@@ -1,4 +1,8 @@
-use super::{drop_empty_slab_pairs, CellGrid, Entry, NeighbourLists, Slab, SlabLists, LANES};
+use super::{
+    drop_empty_slab_pairs, near_slab_strays, slab_strays, CellGrid, Entry, NeighbourLists, Slab,
+    SlabLists, LANES,
+};
+use crate::neighbours::slot_entries::stored_length;
 use crate::vector::Vector;
 
 /// Positions scattered over the unit box, from a fixed generator (the tests repeat).
@@ -273,4 +277,66 @@ fn an_odd_slab_waits_for_the_even_ones_beside_it_and_a_failed_prepare_stops_the_
             }
         }
     }
+}
+
+#[test]
+fn the_check_of_a_narrow_slab_list_by_list_finds_the_strays_the_check_entry_by_entry_finds() {
+    // Three slabs of ten slots over 30: slab s may list slots up to the end of slab s + 1
+    // (of slab 0 after the last, where the axis wraps). Each slot of slab s lists slots
+    // `ahead` of it (and itself, the padding); the two checks must agree on every slab,
+    // with strays just past the end of the next slab and past the last slot, and without.
+    let slab_start: [usize; 4] = [0, 10, 20, 30];
+    let n = 30;
+    let mut found = [0; 2];
+    for wraps in [false, true] {
+        for s in 0..3 {
+            let slots = slab_start[s]..slab_start[s + 1];
+            let hi = slab_start[(s + 2).min(3)];
+            let reach = hi - slots.start;
+            for farthest in [0, 1, reach - 1, reach, n - 1 - slots.start, n - slots.start] {
+                for stray_slot in slots.clone() {
+                    let mut lengths = Vec::new();
+                    let mut entries = Vec::new();
+                    for k in slots.clone() {
+                        // Slot `stray_slot` lists the slot `farthest` past the first of the
+                        // slab; the others only slots within one of their own.
+                        let ahead = if k == stray_slot {
+                            (slots.start + farthest).saturating_sub(k)
+                        } else {
+                            1.min(n - 1 - k)
+                        };
+                        let list = [k, k + ahead, k, k];
+                        lengths.push(stored_length(1).0);
+                        entries.extend(list.iter().map(|&m| u16::of(m, k)));
+                    }
+                    let slab = Slab {
+                        first: slots.start,
+                        lengths: &lengths,
+                        long: &[],
+                        entries: &entries,
+                    };
+                    let by_entry = slab_strays(&slab_start, s, n, wraps, slab);
+                    let by_list = near_slab_strays(&slab_start, s, n, wraps, slab);
+                    found[by_entry as usize] += 1;
+                    assert_eq!(
+                        by_list, by_entry,
+                        "slab {s}, wraps {wraps}, slot {stray_slot} lists {farthest} past the first"
+                    );
+                    // Entries the lengths do not cover are found by both.
+                    let mut more = entries.clone();
+                    more.extend([0; LANES]);
+                    let slab = Slab {
+                        entries: &more,
+                        ..slab
+                    };
+                    assert!(slab_strays(&slab_start, s, n, wraps, slab));
+                    assert!(near_slab_strays(&slab_start, s, n, wraps, slab));
+                }
+            }
+        }
+    }
+    assert!(
+        found[0] > 0 && found[1] > 0,
+        "slabs with strays and without: {found:?}"
+    );
 }
