@@ -249,8 +249,15 @@ impl<const D: usize> RateEvaluator<D> {
     /// Builds the neighbour lists for `positions` on the grid as it stands, which the caller
     /// has just made current for them (as the simulation does when it sorts by cell).
     pub fn prepare(&mut self, positions: &[Vector<D>]) {
+        if self.grid.slots().is_none() {
+            // The storage is in cell order (as the simulation sorts it): particle k is in
+            // slot k.
+            self.lists.build_in_slot_order(&self.grid, positions);
+            return;
+        }
         let order = self.grid.cell_order();
-        // The slices held in the closure (`move`), as in `records::rebuild`.
+        // The slices held in the closure (`move`), not behind references to them, which the
+        // loop of the lists' copy of the positions would read again for every slot.
         self.lists
             .build(&self.grid, move |k| positions[order[k] as usize]);
     }
@@ -469,7 +476,7 @@ impl<const D: usize> RateEvaluator<D> {
             && fill(
                 &mut self.records,
                 self.grid.cell_order(),
-                Some(&self.lists),
+                &self.lists,
                 &self.model.eos,
                 state,
             );
@@ -628,7 +635,7 @@ impl<const D: usize> RateEvaluator<D> {
                 if let Some(state) = fill {
                     let records = records.slots_mut(slots.clone());
                     let (order, reference) = (&order[slots.clone()], &reference[slots.clone()]);
-                    if fill_run(records, order, Some(reference), limit, eos, state) {
+                    if fill_run(records, order, reference, limit, eos, state) {
                         watch.store(farthest(order, reference, state), Ordering::Relaxed);
                         return false;
                     }

@@ -122,50 +122,51 @@ fn record_in<const D: usize, const SEVENTH: bool>(
     }
 }
 
-/// Writes each slot's record from `state`, in the order `order` gives; with `lists`, returns
-/// whether every particle is still within half the skin of where they were built (stopping
+/// Writes each slot's record from `state`, in the order `order` gives, and returns whether
+/// every particle is still within half the skin of where the lists were built (stopping
 /// early when one is not: everything is then rebuilt and refilled).
 // Never inlined: each pass shows in a profile under its own name.
 #[inline(never)]
 pub(super) fn fill<const D: usize, S: StateSource<D>>(
     records: &mut Vec<f64x4>,
     order: &[u32],
-    lists: Option<&NeighbourLists<D>>,
+    lists: &NeighbourLists<D>,
     eos: &Tait,
     state: &S,
 ) -> bool {
     let n = state.len();
     let blocks = lanes::blocks::<D>();
     records.resize(n * blocks, f64x4::ZERO);
-    let reference = lists.map_or(&[][..], |l| l.reference());
-    let limit = lists.map_or(0.0, |l| l.drift_limit_squared());
+    let reference = lists.reference();
+    let limit = lists.drift_limit_squared();
     assert_eq!(order.len(), n, "the cell order is of another particle set");
+    assert_eq!(reference.len(), n, "the lists are of another particle set");
     // A few microseconds of packing a task, so that a jet of a thousand or two particles still
     // splits across both threads (at 1024 every evaluation's fill ran on one). Each task is a
     // plain loop with its finding in a register: an `any` over the slots would test a shared
     // flag per slot (about 35 instructions a slot with its iterator adapters, a fifth of an
     // RKF45 stage's fill), to stop early in the one evaluation in ten or twenty that rebuilds.
-    const CHUNK: usize = 256;
     let moved = records
         .par_chunks_mut(blocks * CHUNK)
         .zip(order.par_chunks(CHUNK))
-        .enumerate()
-        .map(|(chunk, (records, order))| {
-            let reference = lists.map(|_| &reference[chunk * CHUNK..][..order.len()]);
-            fill_run(records, order, reference, limit, eos, state)
-        })
+        .zip(reference.par_chunks(CHUNK))
+        .map(|((records, order), reference)| fill_run(records, order, reference, limit, eos, state))
         .reduce(|| false, |a, b| a | b);
     !moved
 }
 
+/// The slots of a task of the fills (`fill`, `fill_with_positions`).
+const CHUNK: usize = 256;
+
 /// The records of a run of slots, whose particles `order` gives, into `records` (theirs
-/// only); with `reference` (theirs too), returns whether any particle has moved more than
-/// `limit` (squared, m^2) from it. A plain loop with its finding in a register.
+/// only); returns whether any particle has moved more than `limit` (squared, m^2) from its
+/// position in `reference` (theirs too). A plain loop with its finding in a register, which
+/// walks the references beside the records (no bounds check a slot).
 #[inline(always)]
 pub(super) fn fill_run<const D: usize, S: StateSource<D>>(
     records: &mut [f64x4],
     order: &[u32],
-    reference: Option<&[Vector<D>]>,
+    reference: &[Vector<D>],
     limit: f64,
     eos: &Tait,
     state: &S,
@@ -188,33 +189,20 @@ pub(super) fn fill_run<const D: usize, S: StateSource<D>>(
 fn fill_run_with<const D: usize, S: StateSource<D>>(
     records: &mut [f64x4],
     order: &[u32],
-    reference: Option<&[Vector<D>]>,
+    reference: &[Vector<D>],
     limit: f64,
     state: &S,
     make: impl Fn((Vector<D>, Vector<D>, f64)) -> Record<D>,
 ) -> bool {
+    debug_assert_eq!(reference.len(), order.len());
     let records = records.chunks_exact_mut(lanes::blocks::<D>()).zip(order);
-    // Two loops, so that the one with the drift check walks the references beside the
-    // records (no bounds check a slot) and neither tests whether there are any.
-    match reference {
-        Some(reference) => {
-            debug_assert_eq!(reference.len(), order.len());
-            let mut moved = false;
-            for ((record, &i), reference) in records.zip(reference) {
-                let x = state.state(i as usize);
-                lanes::pack(&make(x), record);
-                moved |= (x.0 - *reference).norm_squared() > limit;
-            }
-            moved
-        }
-        None => {
-            for (record, &i) in records {
-                let x = state.state(i as usize);
-                lanes::pack(&make(x), record);
-            }
-            false
-        }
+    let mut moved = false;
+    for ((record, &i), reference) in records.zip(reference) {
+        let x = state.state(i as usize);
+        lanes::pack(&make(x), record);
+        moved |= (x.0 - *reference).norm_squared() > limit;
     }
+    moved
 }
 
 /// Re-sorts the grid for `state`, fills the records in the new order and builds the lists.
@@ -228,13 +216,51 @@ pub(super) fn rebuild<const D: usize, S: StateSource<D>>(
     state: &S,
 ) {
     grid.rebuild_with(state.len(), |i| state.state(i).0);
-    fill(records, grid.cell_order(), None, eos, state);
+    let grid = &*grid;
+    // The lists' reference positions are written in the records' fill, slot by slot beside
+    // the records, with no pass of their own.
+    lists.build_writing_reference(grid, |reference| {
+        fill_with_positions(records, grid.cell_order(), reference, eos, state)
+    });
+}
+
+/// `fill` with no drift check, each slot's position written into `positions` (by slot) too.
+// Never inlined: each pass shows in a profile under its own name.
+#[inline(never)]
+fn fill_with_positions<const D: usize, S: StateSource<D>>(
+    records: &mut Vec<f64x4>,
+    order: &[u32],
+    positions: &mut [Vector<D>],
+    eos: &Tait,
+    state: &S,
+) {
+    let n = state.len();
     let blocks = lanes::blocks::<D>();
-    // The slice and the block count held in the closure itself (`move`), not behind a
-    // reference to the vector and to a local, which the loop of the lists' copy of the
-    // positions (`NeighbourLists::build`) would read again from memory for every slot.
-    let records: &[f64x4] = records;
-    lists.build(grid, move |k| lanes::position::<D>(&records[blocks * k..]));
+    records.resize(n * blocks, f64x4::ZERO);
+    assert!(
+        order.len() == n && positions.len() == n,
+        "the cell order is of another particle set"
+    );
+    records
+        .par_chunks_mut(blocks * CHUNK)
+        .zip(order.par_chunks(CHUNK))
+        .zip(positions.par_chunks_mut(CHUNK))
+        .for_each(|((records, order), positions)| {
+            let slots = records.chunks_exact_mut(blocks).zip(order).zip(positions);
+            if eos.exponent == 7.0 {
+                for ((record, &i), position) in slots {
+                    let x = state.state(i as usize);
+                    lanes::pack(&record_in::<D, true>(eos, x), record);
+                    *position = x.0;
+                }
+            } else {
+                for ((record, &i), position) in slots {
+                    let x = state.state(i as usize);
+                    lanes::pack(&record_in::<D, false>(eos, x), record);
+                    *position = x.0;
+                }
+            }
+        });
 }
 
 /// P(rho) and c(rho), sharing the powers of rho / rho0 for the common gamma = 7 (the same

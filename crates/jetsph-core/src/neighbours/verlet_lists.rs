@@ -247,8 +247,52 @@ impl<const D: usize> NeighbourLists<D> {
     }
 
     /// Builds the lists on `grid`, which is current for the particles, whose positions in
-    /// slot order `position_of(slot)` gives.
+    /// slot order `position_of(slot)` gives (copied first into the reference positions, in a
+    /// pass of their own).
     pub fn build(&mut self, grid: &CellGrid<D>, position_of: impl Fn(usize) -> Vector<D> + Sync) {
+        self.build_writing_reference(grid, |reference| {
+            const CHUNK: usize = 4096;
+            reference
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(chunk, xs)| {
+                    for (k, x) in (chunk * CHUNK..).zip(xs) {
+                        *x = position_of(k);
+                    }
+                });
+        });
+    }
+
+    /// `build`, with the positions by slot `write(reference)` writes into the reference
+    /// positions (every slot's): a caller that passes over the slots anyway (a rebuild's
+    /// record fill) writes them there, with no pass (and join) of their own.
+    pub fn build_writing_reference(
+        &mut self,
+        grid: &CellGrid<D>,
+        write: impl FnOnce(&mut [Vector<D>]),
+    ) {
+        self.reference
+            .resize(grid.cell_order().len(), Vector::zero());
+        write(&mut self.reference);
+        self.search(grid, None);
+    }
+
+    /// `build` for positions stored in slot order, `positions[slot]` (the particle storage
+    /// once it is sorted by cell): each slab's task copies its own slots' into the reference
+    /// positions, with no pass of their own.
+    pub fn build_in_slot_order(&mut self, grid: &CellGrid<D>, positions: &[Vector<D>]) {
+        assert_eq!(
+            positions.len(),
+            grid.cell_order().len(),
+            "a position for each slot"
+        );
+        self.search(grid, Some(positions));
+    }
+
+    /// The search of `build`, in the slot positions `copied` (copied into the reference
+    /// positions as each slab is searched), or without them in the reference positions,
+    /// already written.
+    fn search(&mut self, grid: &CellGrid<D>, copied: Option<&[Vector<D>]>) {
         let n = grid.cell_order().len();
         let layers = grid.layers();
         let wraps = grid.wraps_last_axis();
@@ -274,31 +318,36 @@ impl<const D: usize> NeighbourLists<D> {
         let radius = self.radius;
         let slab_start = &self.slab_start;
         let lengths = split_at_bounds(&mut self.lengths, slab_start);
-        // The slots' reference positions first, in a pass of their own: the search reads
-        // them, contiguous in slot order (16 bytes a slot in 2D, 24 in 3D, where the records
-        // a rebuild reads them from take 64 and 96), each row of candidates one slice with one
-        // bounds check, and with no call through `position_of` per candidate.
-        const CHUNK: usize = 4096;
-        self.reference.resize(n, Vector::zero());
-        self.reference
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(chunk, xs)| {
-                for (k, x) in (chunk * CHUNK..).zip(xs) {
-                    *x = position_of(k);
+        // The search reads the positions contiguous in slot order (16 bytes a slot in 2D, 24
+        // in 3D, where the records a rebuild makes take 64 and 96), each row of candidates
+        // one slice with one bounds check. Copied, each slab's task writes its own slots'
+        // reference positions from them.
+        let (positions, mut references): (&[Vector<D>], Vec<Option<&mut [Vector<D>]>>) =
+            match copied {
+                Some(positions) => {
+                    self.reference.resize(n, Vector::zero());
+                    let pieces = split_at_bounds(&mut self.reference, slab_start);
+                    (positions, pieces.into_iter().map(Some).collect())
                 }
-            });
-        let positions = &self.reference[..];
+                None => {
+                    debug_assert_eq!(self.reference.len(), n);
+                    (&self.reference, (0..count).map(|_| None).collect())
+                }
+            };
         let bad = self
             .entries
             .par_iter_mut()
             .zip(self.long.par_iter_mut())
             .zip(lengths)
+            .zip(references.par_iter_mut())
             .zip(slab_start.par_windows(2))
             .enumerate()
             .with_min_len(1)
-            .map(|(s, (((entries, long), lengths), bounds))| {
+            .map(|(s, ((((entries, long), lengths), reference), bounds))| {
                 let slots = bounds[0]..bounds[1];
+                if let Some(reference) = reference {
+                    reference.copy_from_slice(&positions[slots.clone()]);
+                }
                 let mut far = match std::mem::take(entries) {
                     SlabEntries::Near(mut near) => {
                         let (list, slots) = (&mut near, slots.clone());
