@@ -479,8 +479,9 @@ fn build_slab<const D: usize, E: Entry>(
     // cell is computed from its position only where a new cell begins.
     let mut cell_end = 0;
     let mut rows: Vec<(std::ops::Range<usize>, Vector<D>, bool)> = Vec::new();
+    // The most entries a slot of that cell can write: the slots of its rows, and the padding.
+    let mut most = 0;
     for (length, k) in lengths.iter_mut().zip(slots) {
-        let start = list.len();
         let x_k = positions[k];
         if k >= cell_end {
             let home = grid.cell_coords(x_k);
@@ -491,7 +492,19 @@ fn build_slab<const D: usize, E: Entry>(
             while let Some((range, shift)) = stencil.next() {
                 rows.push((range, shift, stencil.in_own_row()));
             }
+            most = rows.iter().map(|(range, _, _)| range.len()).sum::<usize>() + LANES - 1;
         }
+        // Room for all of them made once a slot, not once a row.
+        if list.capacity() - list.len() < most {
+            // Grown by an eighth, not doubled: the storage is kept from build to build, so
+            // doubling would leave up to half of the largest array of a run unused (a quarter
+            // on average); an eighth leaves at most that, for a copy of each entry about eight
+            // times over in the first build only.
+            list.reserve_exact(most.max(list.capacity() / 8));
+        }
+        let start = list.len();
+        let spare = &mut list.spare_capacity_mut()[..most];
+        let mut found = 0;
         for (range, shift, in_own_row) in &rows {
             let candidates = forward_part(range.clone(), *in_own_row, k);
             if !E::holds(k, &candidates) {
@@ -501,34 +514,22 @@ fn build_slab<const D: usize, E: Entry>(
             // three in 3D): each candidate is written, and the length moves on only if it
             // passed, with no branch to mispredict.
             let x_shifted = x_k - *shift;
-            if list.capacity() - list.len() < candidates.len() {
-                // Grown by an eighth, not doubled: the storage is kept from build to build, so
-                // doubling would leave up to half of the largest array of a run unused (a
-                // quarter on average); an eighth leaves at most that, for a copy of each entry
-                // about eight times over in the first build only.
-                list.reserve_exact(candidates.len().max(list.capacity() / 8));
-            }
-            let spare = &mut list.spare_capacity_mut()[..candidates.len()];
-            let mut found = 0;
             for (m, x_m) in candidates.clone().zip(&positions[candidates]) {
                 // SAFETY: `found` counts the candidates before this one that passed, so it is
-                // below their count, `spare`'s length.
+                // below the count of the candidates up to this one, which are part of the
+                // rows' slots (`forward_part`): below `spare`'s length, `most`.
                 unsafe { spare.get_unchecked_mut(found) }.write(E::of(m, k));
                 found += ((x_shifted - *x_m).norm_squared() < radius_squared) as usize;
             }
-            // SAFETY: the first `found` spare entries were written just above.
-            unsafe { list.set_len(list.len() + found) };
         }
         // Padded to whole lanes with the slot itself: the LANES - 1 entries after the list
-        // are written whatever its length, and the length takes those it needs, with no loop
-        // over a count that changes from slot to slot.
-        let chunks = (list.len() - start).div_ceil(LANES);
-        if list.capacity() - list.len() < LANES - 1 {
-            list.reserve_exact((LANES - 1).max(list.capacity() / 8));
-        }
-        for pad in &mut list.spare_capacity_mut()[..LANES - 1] {
+        // are written whatever its length (`found` is at most the rows' slots, so they are
+        // within `spare`), and the length takes those it needs, with no loop over a count
+        // that changes from slot to slot.
+        for pad in &mut spare[found..found + LANES - 1] {
             pad.write(E::of(k, k));
         }
+        let chunks = found.div_ceil(LANES);
         // SAFETY: the entries up to `start + LANES * chunks`, at most LANES - 1 past the
         // list's end, were written.
         unsafe { list.set_len(start + LANES * chunks) };
