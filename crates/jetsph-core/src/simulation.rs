@@ -352,6 +352,15 @@ impl<const D: usize> Simulation<D> {
         let (min, max, periodic) = (self.domain_min, self.domain_max, self.periodic);
         let rest_density = self.evaluator.model.eos.rest_density;
         let drift = self.evaluator.drift_check(self.particles.len());
+        // The bounds of the leaving test, open along periodic axes. A position there is
+        // wrapped into the domain first, unless it is not finite: it then fails the test, but
+        // its state is not sound either, and the step stops there with that reason.
+        let (mut low, mut high) = (min, max);
+        for k in 0..D {
+            if periodic[k] {
+                (low[k], high[k]) = (f64::NEG_INFINITY, f64::INFINITY);
+            }
+        }
         let Particles {
             position,
             velocity,
@@ -379,8 +388,13 @@ impl<const D: usize> Simulation<D> {
                                 x[k] = min[k] + (x[k] - min[k]).rem_euclid(max[k] - min[k]);
                             }
                         }
-                        survey.leaving |=
-                            !(0..D).all(|k| periodic[k] || (x[k] >= min[k] && x[k] <= max[k]));
+                        // Every axis tested, with no branch per test: fluid inside the
+                        // domain is the rule.
+                        let mut inside = true;
+                        for k in 0..D {
+                            inside &= (x[k] >= low[k]) & (x[k] <= high[k]);
+                        }
+                        survey.leaving |= !inside;
                     }
                     if survey.unsound.is_none() && !is_sound(*x, *v, *rho, rest_density) {
                         survey.unsound = Some(first + o);
