@@ -168,6 +168,9 @@ impl<const D: usize, K: Kernel> OwnTerms<'_, D, K> {
     /// # Safety
     /// As for `OwnCapillary::acceleration`: slot k's sums are complete and no other thread
     /// touches them.
+    // Cold: a few particles in a thousand are near a wall, and taken as the rule, this call
+    // kept every particle's rates and position in memory around it, to pass them by address.
+    #[cold]
     unsafe fn walls_and_surface(
         &self,
         k: usize,
