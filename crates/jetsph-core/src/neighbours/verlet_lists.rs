@@ -334,6 +334,14 @@ impl<const D: usize> NeighbourLists<D> {
                     (&self.reference, (0..count).map(|_| None).collect())
                 }
             };
+        // Each slab is searched into its own storage, kept from build to build (no allocation
+        // once the run has reached its size, and no second copy of any list). A narrow slab
+        // where some slot it would list does not fit is searched again, wide, and stays wide:
+        // that is a periodic side's slab, whose slots across the side never fit, and searching
+        // it narrow on every build would throw that search away each time. Either form lists
+        // the same slots in the same order, so the sums do not depend on it. Each task checks
+        // its slab as soon as it is built (`slab_strays`, `near_slab_strays`), while its lists
+        // are in cache, and with no parallel pass (and join) of its own.
         let bad = self
             .entries
             .par_iter_mut()
