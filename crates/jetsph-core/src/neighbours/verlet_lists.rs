@@ -247,8 +247,52 @@ impl<const D: usize> NeighbourLists<D> {
     }
 
     /// Builds the lists on `grid`, which is current for the particles, whose positions in
-    /// slot order `position_of(slot)` gives.
+    /// slot order `position_of(slot)` gives (copied first into the reference positions, in a
+    /// pass of their own).
     pub fn build(&mut self, grid: &CellGrid<D>, position_of: impl Fn(usize) -> Vector<D> + Sync) {
+        self.build_writing_reference(grid, |reference| {
+            const CHUNK: usize = 4096;
+            reference
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(chunk, xs)| {
+                    for (k, x) in (chunk * CHUNK..).zip(xs) {
+                        *x = position_of(k);
+                    }
+                });
+        });
+    }
+
+    /// `build`, with the positions by slot `write(reference)` writes into the reference
+    /// positions (every slot's): a caller that passes over the slots anyway (a rebuild's
+    /// record fill) writes them there, with no pass (and join) of their own.
+    pub fn build_writing_reference(
+        &mut self,
+        grid: &CellGrid<D>,
+        write: impl FnOnce(&mut [Vector<D>]),
+    ) {
+        self.reference
+            .resize(grid.cell_order().len(), Vector::zero());
+        write(&mut self.reference);
+        self.search(grid, None);
+    }
+
+    /// `build` for positions stored in slot order, `positions[slot]` (the particle storage
+    /// once it is sorted by cell): each slab's task copies its own slots' into the reference
+    /// positions, with no pass of their own.
+    pub fn build_in_slot_order(&mut self, grid: &CellGrid<D>, positions: &[Vector<D>]) {
+        assert_eq!(
+            positions.len(),
+            grid.cell_order().len(),
+            "a position for each slot"
+        );
+        self.search(grid, Some(positions));
+    }
+
+    /// The search of `build`, in the slot positions `copied` (copied into the reference
+    /// positions as each slab is searched), or without them in the reference positions,
+    /// already written.
+    fn search(&mut self, grid: &CellGrid<D>, copied: Option<&[Vector<D>]>) {
         let n = grid.cell_order().len();
         let layers = grid.layers();
         let wraps = grid.wraps_last_axis();
@@ -272,45 +316,57 @@ impl<const D: usize> NeighbourLists<D> {
         self.lengths.resize(n, 0);
 
         let radius = self.radius;
-        let position_of = &position_of;
         let slab_start = &self.slab_start;
         let lengths = split_at_bounds(&mut self.lengths, slab_start);
-        self.reference.resize(n, Vector::zero());
-        let references = split_at_bounds(&mut self.reference, slab_start);
+        // The search reads the positions contiguous in slot order (16 bytes a slot in 2D, 24
+        // in 3D, where the records a rebuild makes take 64 and 96), each row of candidates
+        // one slice with one bounds check. Copied, each slab's task writes its own slots'
+        // reference positions from them.
+        let (positions, mut references): (&[Vector<D>], Vec<Option<&mut [Vector<D>]>>) =
+            match copied {
+                Some(positions) => {
+                    self.reference.resize(n, Vector::zero());
+                    let pieces = split_at_bounds(&mut self.reference, slab_start);
+                    (positions, pieces.into_iter().map(Some).collect())
+                }
+                None => {
+                    debug_assert_eq!(self.reference.len(), n);
+                    (&self.reference, (0..count).map(|_| None).collect())
+                }
+            };
         // Each slab is searched into its own storage, kept from build to build (no allocation
         // once the run has reached its size, and no second copy of any list). A narrow slab
         // where some slot it would list does not fit is searched again, wide, and stays wide:
         // that is a periodic side's slab, whose slots across the side never fit, and searching
         // it narrow on every build would throw that search away each time. Either form lists
         // the same slots in the same order, so the sums do not depend on it. Each task checks
-        // its slab as soon as it is built (`slab_strays`), while its lists are in cache, and
-        // with no parallel pass (and join) of its own; so are its slots' reference positions
-        // written.
+        // its slab as soon as it is built (`slab_strays`, `near_slab_strays`), while its lists
+        // are in cache, and with no parallel pass (and join) of its own.
         let bad = self
             .entries
             .par_iter_mut()
             .zip(self.long.par_iter_mut())
             .zip(lengths)
-            .zip(references)
+            .zip(references.par_iter_mut())
             .zip(slab_start.par_windows(2))
             .enumerate()
             .with_min_len(1)
-            .map(|(s, ((((entries, long), lengths), references), bounds))| {
+            .map(|(s, ((((entries, long), lengths), reference), bounds))| {
                 let slots = bounds[0]..bounds[1];
-                for (k, x) in slots.clone().zip(references) {
-                    *x = position_of(k);
+                if let Some(reference) = reference {
+                    reference.copy_from_slice(&positions[slots.clone()]);
                 }
                 let mut far = match std::mem::take(entries) {
                     SlabEntries::Near(mut near) => {
                         let (list, slots) = (&mut near, slots.clone());
-                        if build_slab(grid, radius, position_of, list, lengths, long, slots) {
+                        if build_slab(grid, radius, positions, list, lengths, long, slots) {
                             let slab = Slab {
                                 first: bounds[0],
                                 lengths,
                                 long,
                                 entries: &near,
                             };
-                            let bad = slab_strays(slab_start, s, n, wraps, slab);
+                            let bad = near_slab_strays(slab_start, s, n, wraps, slab);
                             *entries = SlabEntries::Near(near);
                             return bad.then_some(s);
                         }
@@ -318,7 +374,7 @@ impl<const D: usize> NeighbourLists<D> {
                     }
                     SlabEntries::Far(far) => far,
                 };
-                let fits = build_slab(grid, radius, position_of, &mut far, lengths, long, slots);
+                let fits = build_slab(grid, radius, positions, &mut far, lengths, long, slots);
                 assert!(fits, "a slot beyond 32 bits");
                 let slab = Slab {
                     first: bounds[0],
@@ -373,15 +429,49 @@ fn slab_strays<E: Entry>(
     bad || listed != slab.entries.len()
 }
 
+/// `slab_strays` for a slab of 16-bit entries, list by list rather than entry by entry: each
+/// such entry is its slot's distance ahead of the slot that lists it, so a list lists no slot
+/// before its owner (which is in slab s), and lists none beyond the slots allowed if its
+/// largest entry does not reach past them. The largest of a list's entries is one fold over
+/// them, which the compiler vectorizes, where the test entry by entry took a dozen
+/// instructions each (3.5 % of the developed 2D flow's instructions).
+fn near_slab_strays(
+    slab_start: &[usize],
+    s: usize,
+    n: usize,
+    wraps: bool,
+    slab: Slab<'_, u16>,
+) -> bool {
+    let count = slab_start.len() - 1;
+    let hi = slab_start[(s + 2).min(count)];
+    let wrapped = if wraps && s + 1 == count {
+        slab_start[1]
+    } else {
+        0
+    };
+    // Of the slots from slab s's first on, those `slab_strays` admits: before the end of slab
+    // s + 1, or of slab 0 after the last slab where the axis wraps, and below n.
+    let limit = n.min(hi.max(wrapped));
+    let mut listed = 0;
+    let bad = slab.lists().any(|list| {
+        let entries = list.entries();
+        listed += entries.len();
+        let farthest = entries.iter().fold(0, |a, &e| a.max(e));
+        !entries.is_empty() && list.owner() + farthest as usize >= limit
+    });
+    bad || listed != slab.entries.len()
+}
+
 /// The lists of the slots `slots` of one slab into `list`, each slot's length into `lengths`
-/// and those of `LONG` chunks or more into `long` (see `Slab`); false, with the lists
-/// unfinished, as soon as a candidate cannot be an entry of type `E`.
+/// and those of `LONG` chunks or more into `long` (see `Slab`), every slot's position in
+/// `positions` (by slot); false, with the lists unfinished, as soon as a candidate cannot be
+/// an entry of type `E`.
 // Never inlined: the search shows in a profile under its own name.
 #[inline(never)]
 fn build_slab<const D: usize, E: Entry>(
     grid: &CellGrid<D>,
     radius: f64,
-    position_of: &(impl Fn(usize) -> Vector<D> + Sync),
+    positions: &[Vector<D>],
     list: &mut Vec<E>,
     lengths: &mut [u8],
     long: &mut Vec<u32>,
@@ -397,9 +487,10 @@ fn build_slab<const D: usize, E: Entry>(
     // cell is computed from its position only where a new cell begins.
     let mut cell_end = 0;
     let mut rows: Vec<(std::ops::Range<usize>, Vector<D>, bool)> = Vec::new();
+    // The most entries a slot of that cell can write: the slots of its rows, and the padding.
+    let mut most = 0;
     for (length, k) in lengths.iter_mut().zip(slots) {
-        let start = list.len();
-        let x_k = position_of(k);
+        let x_k = positions[k];
         if k >= cell_end {
             let home = grid.cell_coords(x_k);
             cell_end = grid.start(grid.linear(home) + 1);
@@ -409,7 +500,19 @@ fn build_slab<const D: usize, E: Entry>(
             while let Some((range, shift)) = stencil.next() {
                 rows.push((range, shift, stencil.in_own_row()));
             }
+            most = rows.iter().map(|(range, _, _)| range.len()).sum::<usize>() + LANES - 1;
         }
+        // Room for all of them made once a slot, not once a row.
+        if list.capacity() - list.len() < most {
+            // Grown by an eighth, not doubled: the storage is kept from build to build, so
+            // doubling would leave up to half of the largest array of a run unused (a quarter
+            // on average); an eighth leaves at most that, for a copy of each entry about eight
+            // times over in the first build only.
+            list.reserve_exact(most.max(list.capacity() / 8));
+        }
+        let start = list.len();
+        let spare = &mut list.spare_capacity_mut()[..most];
+        let mut found = 0;
         for (range, shift, in_own_row) in &rows {
             let candidates = forward_part(range.clone(), *in_own_row, k);
             if !E::holds(k, &candidates) {
@@ -419,34 +522,22 @@ fn build_slab<const D: usize, E: Entry>(
             // three in 3D): each candidate is written, and the length moves on only if it
             // passed, with no branch to mispredict.
             let x_shifted = x_k - *shift;
-            if list.capacity() - list.len() < candidates.len() {
-                // Grown by an eighth, not doubled: the storage is kept from build to build, so
-                // doubling would leave up to half of the largest array of a run unused (a
-                // quarter on average); an eighth leaves at most that, for a copy of each entry
-                // about eight times over in the first build only.
-                list.reserve_exact(candidates.len().max(list.capacity() / 8));
-            }
-            let spare = &mut list.spare_capacity_mut()[..candidates.len()];
-            let mut found = 0;
-            for m in candidates {
+            for (m, x_m) in candidates.clone().zip(&positions[candidates]) {
                 // SAFETY: `found` counts the candidates before this one that passed, so it is
-                // below their count, `spare`'s length.
+                // below the count of the candidates up to this one, which are part of the
+                // rows' slots (`forward_part`): below `spare`'s length, `most`.
                 unsafe { spare.get_unchecked_mut(found) }.write(E::of(m, k));
-                found += ((x_shifted - position_of(m)).norm_squared() < radius_squared) as usize;
+                found += ((x_shifted - *x_m).norm_squared() < radius_squared) as usize;
             }
-            // SAFETY: the first `found` spare entries were written just above.
-            unsafe { list.set_len(list.len() + found) };
         }
         // Padded to whole lanes with the slot itself: the LANES - 1 entries after the list
-        // are written whatever its length, and the length takes those it needs, with no loop
-        // over a count that changes from slot to slot.
-        let chunks = (list.len() - start).div_ceil(LANES);
-        if list.capacity() - list.len() < LANES - 1 {
-            list.reserve_exact((LANES - 1).max(list.capacity() / 8));
-        }
-        for pad in &mut list.spare_capacity_mut()[..LANES - 1] {
+        // are written whatever its length (`found` is at most the rows' slots, so they are
+        // within `spare`), and the length takes those it needs, with no loop over a count
+        // that changes from slot to slot.
+        for pad in &mut spare[found..found + LANES - 1] {
             pad.write(E::of(k, k));
         }
+        let chunks = found.div_ceil(LANES);
         // SAFETY: the entries up to `start + LANES * chunks`, at most LANES - 1 past the
         // list's end, were written.
         unsafe { list.set_len(start + LANES * chunks) };
