@@ -246,20 +246,15 @@ impl<const D: usize> RateEvaluator<D> {
         0.1 * model.smoothing_length
     }
 
-    /// Builds the neighbour lists for `positions` on the grid as it stands, which the caller
-    /// has just made current for them (as the simulation does when it sorts by cell).
+    /// Builds the neighbour lists for `positions`, stored in the grid's cell order (particle k
+    /// in slot k), on the grid as it stands, which the caller has just made current for them
+    /// and adopted that order of (as the simulation does when it sorts by cell).
     pub fn prepare(&mut self, positions: &[Vector<D>]) {
-        if self.grid.slots().is_none() {
-            // The storage is in cell order (as the simulation sorts it): particle k is in
-            // slot k.
-            self.lists.build_in_slot_order(&self.grid, positions);
-            return;
-        }
-        let order = self.grid.cell_order();
-        // The slices held in the closure (`move`), not behind references to them, which the
-        // loop of the lists' copy of the positions would read again for every slot.
-        self.lists
-            .build(&self.grid, move |k| positions[order[k] as usize]);
+        assert!(
+            self.grid.slots().is_none(),
+            "prepare is for storage sorted by cell (`CellGrid::adopt_cell_order`)"
+        );
+        self.lists.build_in_slot_order(&self.grid, positions);
     }
 
     /// The grid's cell order, and the records' memory (at least `bytes` of it) lent as scratch

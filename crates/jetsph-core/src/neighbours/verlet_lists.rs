@@ -248,7 +248,10 @@ impl<const D: usize> NeighbourLists<D> {
 
     /// Builds the lists on `grid`, which is current for the particles, whose positions in
     /// slot order `position_of(slot)` gives (copied first into the reference positions, in a
-    /// pass of their own).
+    /// pass of their own): the tests' way to build lists for positions in any order. A run
+    /// builds them for storage sorted by cell (`build_in_slot_order`) or within a record fill
+    /// (`build_writing_reference`).
+    #[cfg(test)]
     pub fn build(&mut self, grid: &CellGrid<D>, position_of: impl Fn(usize) -> Vector<D> + Sync) {
         self.build_writing_reference(grid, |reference| {
             const CHUNK: usize = 4096;
@@ -401,6 +404,19 @@ impl<const D: usize> NeighbourLists<D> {
     }
 }
 
+/// The slots slab s's lists may name, of those `slab_start` bounds: `lo..hi`, its own and the
+/// next slab's, and below `wrapped`, slab 0's after the last slab where the last axis `wraps`
+/// (0 otherwise).
+fn listable(slab_start: &[usize], s: usize, wraps: bool) -> (usize, usize, usize) {
+    let count = slab_start.len() - 1;
+    let wrapped = if wraps && s + 1 == count {
+        slab_start[1]
+    } else {
+        0
+    };
+    (slab_start[s], slab_start[(s + 2).min(count)], wrapped)
+}
+
 /// Whether slab s (of those `slab_start` bounds, over `n` slots) lists a slot beyond the next
 /// slab (beyond slab 0 after the last one where the last axis `wraps`), or has lengths that do
 /// not cover its entries exactly: the property that makes the pair loop's parallel writes
@@ -412,14 +428,7 @@ fn slab_strays<E: Entry>(
     wraps: bool,
     slab: Slab<'_, E>,
 ) -> bool {
-    let count = slab_start.len() - 1;
-    let lo = slab_start[s];
-    let hi = slab_start[(s + 2).min(count)];
-    let wrapped = if wraps && s + 1 == count {
-        slab_start[1]
-    } else {
-        0
-    };
+    let (lo, hi, wrapped) = listable(slab_start, s, wraps);
     let outside = |j: usize| !(j < n && ((lo..hi).contains(&j) || j < wrapped));
     let mut listed = 0;
     let bad = slab.lists().any(|list| {
@@ -442,13 +451,7 @@ fn near_slab_strays(
     wraps: bool,
     slab: Slab<'_, u16>,
 ) -> bool {
-    let count = slab_start.len() - 1;
-    let hi = slab_start[(s + 2).min(count)];
-    let wrapped = if wraps && s + 1 == count {
-        slab_start[1]
-    } else {
-        0
-    };
+    let (_, hi, wrapped) = listable(slab_start, s, wraps);
     // Of the slots from slab s's first on, those `slab_strays` admits: before the end of slab
     // s + 1, or of slab 0 after the last slab where the axis wraps, and below n.
     let limit = n.min(hi.max(wrapped));
