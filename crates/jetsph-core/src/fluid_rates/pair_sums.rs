@@ -180,9 +180,10 @@ pub(super) struct PairSums<'a, const D: usize, K: Kernel> {
 }
 
 /// What a chunk's terms need of its head (see `PairSums::head`).
-struct Head<const D: usize> {
-    offsets: [usize; LANES],
-    bytes: [usize; LANES],
+struct Head<'l, const D: usize, E: Entry> {
+    /// Its entries, from which the terms read its offsets again: one register carried from
+    /// the head to the terms where the offsets took four, which spilled.
+    chunk: &'l [E; LANES],
     other: lanes::Lanes<D>,
     r_ji: [f64x4; D],
     v_ji: [f64x4; D],
@@ -331,12 +332,15 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         // One loop over the slab's chunks, list after list, with the head of the next chunk
         // issued before the terms of this one: `ahead` is the particle of the next chunk,
         // `behind` that of this one and `sums` its sums so far.
-        let mut current = self.head::<PERIODIC, EXTRAS, SURFACE>(&terms, &ahead, first);
+        let mut current = self.head::<PERIODIC, EXTRAS, SURFACE, E>(&terms, &ahead, first);
         let mut behind = ahead;
         let mut sums = zero;
         loop {
-            let offsets = match chunks.next() {
-                Some(offsets) => offsets,
+            let chunk = match chunks.split_first_chunk() {
+                Some((chunk, rest)) => {
+                    chunks = rest;
+                    chunk
+                }
                 None => match self.next_list::<SURFACE, E>(&terms, &mut lists) {
                     Some((own, rest, first)) => {
                         (ahead, chunks) = (own, rest);
@@ -345,15 +349,15 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
                     None => break,
                 },
             };
-            let next = self.head::<PERIODIC, EXTRAS, SURFACE>(&terms, &ahead, offsets);
-            self.tail::<EXTRAS, SURFACE, LINEAR>(&terms, &behind, &mut sums, current);
+            let next = self.head::<PERIODIC, EXTRAS, SURFACE, E>(&terms, &ahead, chunk);
+            self.tail::<EXTRAS, SURFACE, LINEAR, E>(&terms, &behind, &mut sums, current);
             if ahead.k != behind.k {
                 self.finish::<SURFACE>(&terms, &behind, &sums);
                 (behind, sums) = (ahead, zero);
             }
             current = next;
         }
-        self.tail::<EXTRAS, SURFACE, LINEAR>(&terms, &behind, &mut sums, current);
+        self.tail::<EXTRAS, SURFACE, LINEAR, E>(&terms, &behind, &mut sums, current);
         self.finish::<SURFACE>(&terms, &behind, &sums);
     }
 
@@ -365,15 +369,10 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         &self,
         terms: &Terms<'_, D, K>,
         lists: &mut impl Iterator<Item = List<'l, E>>,
-    ) -> Option<(
-        Own<D>,
-        impl Iterator<Item = [usize; LANES]> + 'l,
-        [usize; LANES],
-    )> {
+    ) -> Option<(Own<D>, List<'l, E>, &'l [E; LANES])> {
         for list in lists {
-            let mut chunks = list.offset_chunks();
-            if let Some(first) = chunks.next() {
-                return Some((self.own::<SURFACE, E>(terms, &list), chunks, first));
+            if let Some((first, rest)) = list.split_first_chunk() {
+                return Some((self.own::<SURFACE, E>(terms, &list), rest, first));
             }
         }
         None
@@ -452,16 +451,16 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// One division serves the pair: 1 / (r (r^2 + eta^2) (rho_i + rho_j)) gives both 1/r for
     /// the kernel and the artificial viscosity's 1 / ((r^2 + eta^2) rho_mean).
     #[inline(always)]
-    fn head<const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool>(
+    fn head<'l, const PERIODIC: bool, const EXTRAS: bool, const SURFACE: bool, E: Entry>(
         &self,
         terms: &Terms<'_, D, K>,
         own: &Own<D>,
-        offsets: [usize; LANES],
-    ) -> Head<D> {
+        chunk: &'l [E; LANES],
+    ) -> Head<'l, D, E> {
         let splat = f64x4::splat;
         let records = self.records;
         let (base, me) = (own.base, &own.me);
-        let bytes = offsets.map(lanes::block_bytes);
+        let bytes = chunk.map(E::offset).map(lanes::block_bytes);
         let mut r_ji = [f64x4::ZERO; D];
         let mut v_ji = [f64x4::ZERO; D];
         // The laminar term, density diffusion and the curvature smoothing read the
@@ -518,8 +517,7 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         let softened_sum = (r2 + splat(terms.eta_squared)) * rho_sum;
         let shared = splat(1.0) / (r * softened_sum);
         Head {
-            offsets,
-            bytes,
+            chunk,
             other,
             r_ji,
             v_ji,
@@ -541,12 +539,12 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
     /// a moving flow (whether beta is zero is the same for every pair, and costs no
     /// misprediction).
     #[inline(always)]
-    fn tail<const EXTRAS: bool, const SURFACE: bool, const LINEAR: bool>(
+    fn tail<const EXTRAS: bool, const SURFACE: bool, const LINEAR: bool, E: Entry>(
         &self,
         terms: &Terms<'_, D, K>,
         own: &Own<D>,
         sums: &mut Accumulators<D>,
-        chunk: Head<D>,
+        chunk: Head<'_, D, E>,
     ) {
         let splat = f64x4::splat;
         let Terms {
@@ -554,8 +552,7 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         } = *terms;
         let (base, rho_i, inverse_rho_i) = (own.base, own.rho_i, own.inverse_rho_i);
         let Head {
-            offsets,
-            bytes,
+            chunk,
             other,
             r_ji,
             v_ji,
@@ -568,6 +565,8 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
             softened_sum,
             shared,
         } = chunk;
+        let offsets = chunk.map(E::offset);
+        let bytes = offsets.map(lanes::block_bytes);
         // m F(r), zero beyond the support (the list's skin): the pair then adds nothing.
         let f = kernel.gradient_factors(r, shared * softened_sum);
         // Monaghan's Pi_ij for approaching pairs, mu = h v.r / (r^2 + eta^2):

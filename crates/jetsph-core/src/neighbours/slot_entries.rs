@@ -179,6 +179,19 @@ impl<'a, E: Entry> List<'a, E> {
             .map(|c| [0, 1, 2, 3].map(|l| c[l].offset()))
     }
 
+    /// The list one chunk at a time: its first chunk's entries and the rest of the list (which
+    /// keeps its owner), or `None` once no chunk is left. A pair loop reads a chunk's offsets
+    /// from its entries (`Entry::offset`) where it needs them, rather than carry all four.
+    #[inline(always)]
+    pub fn split_first_chunk(self) -> Option<(&'a [E; LANES], Self)> {
+        let (first, rest) = self.entries.split_first_chunk::<LANES>()?;
+        let rest = Self {
+            owner: self.owner,
+            entries: rest,
+        };
+        Some((first, rest))
+    }
+
     /// The listed slots, one at a time.
     pub fn slots(self) -> impl Iterator<Item = usize> + 'a {
         let owner = self.owner;
@@ -290,6 +303,14 @@ mod tests {
                 offsets.iter().map(|o| base + o).collect::<Vec<_>>(),
                 *expected
             );
+            // One chunk at a time, the same offsets, the owner kept.
+            let (mut rest, mut split) = (list, Vec::new());
+            while let Some((chunk, after)) = rest.split_first_chunk() {
+                assert_eq!(after.owner(), k);
+                split.extend(chunk.map(|e| e.offset()));
+                rest = after;
+            }
+            assert_eq!(split, offsets, "slot {k}");
         }
     }
 }
