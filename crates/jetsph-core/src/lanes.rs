@@ -183,6 +183,27 @@ pub fn block_bytes(offset: usize) -> usize {
     bytes
 }
 
+/// `value`, through an empty barrier: the optimiser cannot move the operation that makes it
+/// past this point (as for `block_bytes`).
+#[inline(always)]
+pub fn opaque(value: f64x4) -> f64x4 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+    {
+        use std::arch::x86_64::__m256d;
+        // SAFETY: f64x4 is four doubles in an AVX register, as is __m256d; no instruction, the
+        // value passes through its register unchanged.
+        unsafe {
+            let mut v: __m256d = std::mem::transmute(value);
+            std::arch::asm!("/* {0} */", inout(ymm_reg) v, options(pure, nomem, nostack, preserves_flags));
+            std::mem::transmute(v)
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+    {
+        value
+    }
+}
+
 /// `gather` for the slots whose sum blocks lie `bytes` (`block_bytes`) past those of the
 /// slot whose record is at `records`.
 ///

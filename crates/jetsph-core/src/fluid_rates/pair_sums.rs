@@ -515,7 +515,10 @@ impl<const D: usize, K: Kernel> PairSums<'_, D, K> {
         let r2 = r2.fast_max(splat(terms.smallest_r2));
         let r = r2.sqrt();
         let softened_sum = (r2 + splat(terms.eta_squared)) * rho_sum;
-        let shared = splat(1.0) / (r * softened_sum);
+        // Kept here, a chunk ahead of its terms, by the barrier: left to itself, the optimiser
+        // merges this division in the first chunk's head and in the loop's into one after the
+        // loop's back edge, just before the terms that wait on it.
+        let shared = lanes::opaque(splat(1.0) / (r * softened_sum));
         Head {
             chunk,
             other,
