@@ -4,12 +4,12 @@
 //! 1. `refresh_neighbours`: when the neighbour lists no longer hold every pair, reorder the
 //!    particle storage by neighbour cell, for memory locality, and rebuild them;
 //! 2. `integrate`: advance the state by one (adaptive) time step;
-//! 3. `release_from_nozzles`: nozzle particles past the exit become fluid;
-//! 4. `survey`, one pass over the particles: wrap periodic axes, and find fluid that left the
-//!    domain, a state no longer sound (the step then stops with a reason), and particles that
-//!    moved out of the neighbour lists' reach (for stage 1 of the next step);
-//! 5. `remove_leaving`: remove the fluid that left the domain;
-//! 6. `feed_nozzles`: add a layer where the newest has moved one spacing.
+//! 3. `survey`, one pass over the particles: release the nozzle particles past the exit (they
+//!    become fluid), wrap periodic axes, and find fluid that left the domain, a state no
+//!    longer sound (the step then stops with a reason), and particles that moved out of the
+//!    neighbour lists' reach (for stage 1 of the next step);
+//! 4. `remove_leaving`: remove the fluid that left the domain;
+//! 5. `feed_nozzles`: add a layer where the newest has moved one spacing.
 
 use rayon::prelude::*;
 
@@ -266,7 +266,6 @@ impl<const D: usize> Simulation<D> {
             self.refresh_neighbours();
         }
         let outcome = self.integrate(max_dt)?;
-        self.release_from_nozzles();
         let survey = self.survey();
         if let Some(i) = survey.unsound {
             return Err(divergence(
@@ -331,24 +330,13 @@ impl<const D: usize> Simulation<D> {
         Ok(outcome)
     }
 
-    fn release_from_nozzles(&mut self) {
-        if self.nozzles.is_empty() {
-            return;
-        }
-        let Particles { position, role, .. } = &mut self.particles;
-        for (x, role) in position.iter().zip(role.iter_mut()) {
-            if let Role::Nozzle(k) = *role {
-                if self.nozzles[k.get()].axial(*x) >= 0.0 {
-                    *role = Role::Fluid;
-                }
-            }
-        }
-    }
-
-    /// One parallel pass over the particles after a step: wraps periodic axes, and finds
-    /// whether any fluid left the domain, the first particle whose state is not sound, and
-    /// whether any has moved out of the neighbour lists' reach.
+    /// One parallel pass over the particles after a step: releases the nozzle particles past
+    /// the exit (they become fluid; here, not in a serial pass of their own over every
+    /// particle), wraps periodic axes, and finds whether any fluid left the domain, the first
+    /// particle whose state is not sound, and whether any has moved out of the neighbour
+    /// lists' reach.
     fn survey(&mut self) -> Survey {
+        let nozzles = &self.nozzles[..];
         let (min, max, periodic) = (self.domain_min, self.domain_max, self.periodic);
         let rest_density = self.evaluator.model.eos.rest_density;
         let drift = self.evaluator.drift_check(self.particles.len());
@@ -374,7 +362,7 @@ impl<const D: usize> Simulation<D> {
             .par_chunks_mut(CHUNK)
             .zip(velocity.par_chunks(CHUNK))
             .zip(density.par_chunks(CHUNK))
-            .zip(role.par_chunks(CHUNK))
+            .zip(role.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(chunk, (((xs, vs), rhos), roles))| {
                 let mut survey = Survey::default();
@@ -382,6 +370,11 @@ impl<const D: usize> Simulation<D> {
                 for (o, (((x, v), rho), role)) in
                     xs.iter_mut().zip(vs).zip(rhos).zip(roles).enumerate()
                 {
+                    if let Role::Nozzle(k) = *role {
+                        if nozzles[k.get()].axial(*x) >= 0.0 {
+                            *role = Role::Fluid;
+                        }
+                    }
                     if *role == Role::Fluid {
                         for k in 0..D {
                             if periodic[k] && (x[k] < min[k] || x[k] >= max[k]) {
